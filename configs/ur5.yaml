@@ -1,0 +1,15 @@
+# Universal Robots UR5 (CB3), standard DH.
+name: ur5
+description: Universal Robots UR5, 6 DOF, standard DH
+source: >-
+  Universal Robots, "DH parameters for calculations of kinematics and dynamics" (UR5: d1 = 89.159,
+  a2 = -425, a3 = -392.25, d4 = 109.15, d5 = 94.65, d6 = 82.3 mm); joint ranges +-360 deg (UR5 user manual).
+units: {length: mm, angle: deg}
+convention: standard
+joints:
+  - {name: shoulder_pan, type: revolute, a: 0, alpha: 90, d: 89.159, theta: 0, limits: [-360, 360]}
+  - {name: shoulder_lift, type: revolute, a: -425, alpha: 0, d: 0, theta: 0, limits: [-360, 360]}
+  - {name: elbow, type: revolute, a: -392.25, alpha: 0, d: 0, theta: 0, limits: [-360, 360]}
+  - {name: wrist_1, type: revolute, a: 0, alpha: 90, d: 109.15, theta: 0, limits: [-360, 360]}
+  - {name: wrist_2, type: revolute, a: 0, alpha: -90, d: 94.65, theta: 0, limits: [-360, 360]}
+  - {name: wrist_3, type: revolute, a: 0, alpha: 0, d: 82.3, theta: 0, limits: [-360, 360]}

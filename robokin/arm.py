@@ -1,0 +1,282 @@
+"""The arm model: a validated DH table with FK, link frames, Jacobians and IK. SI units (m, rad).
+
+    >>> import robokin
+    >>> arm = robokin.load_arm("configs/openmanipulator_x.yaml")
+    >>> T_world_tool = arm.fk([0, 0, 0, 0])
+    >>> result = arm.ik([0.2, 0.0, 0.1])          # a point: position-only
+    >>> result.success, result.q
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from robokin.chain import Chain
+from robokin.config import load_arm_spec
+from robokin.errors import JointValueError, TargetError
+from robokin.ik.analytic import Planar2R, fit_to_limits
+from robokin.ik.batch import solve_batch
+from robokin.ik.numeric import search
+from robokin.ik.result import IKOptions, IKResult, Target
+from robokin.spec import ArmSpec
+
+
+@dataclass(frozen=True)
+class BatchIKResult:
+    """Per-target arrays from :meth:`Arm.ik_batch`: ``q`` (N, n) in rad / m, ``success`` (N,),
+    ``position_error`` (N,) m, ``orientation_error`` (N,) rad or None for points, ``iterations`` (N,)."""
+
+    q: np.ndarray
+    success: np.ndarray
+    position_error: np.ndarray
+    orientation_error: np.ndarray | None
+    iterations: np.ndarray
+    searches: np.ndarray
+
+
+class Arm:
+    """A serial arm built from an :class:`~robokin.spec.ArmSpec`; every method works in SI units."""
+
+    def __init__(self, spec: ArmSpec) -> None:
+        self.spec = spec
+        self.chain = Chain(spec)
+        self.planar2r = Planar2R.detect(self.chain)
+        self._reach_centre, self._reach = self.chain.reach_bound()
+
+    # ------------------------------------------------------------------ description
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def dof(self) -> int:
+        return self.spec.dof
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [j.name for j in self.spec.joints]
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower joint limits (rad / m)."""
+        return self.chain.lower.copy()
+
+    @property
+    def upper(self) -> np.ndarray:
+        """Upper joint limits (rad / m)."""
+        return self.chain.upper.copy()
+
+    @property
+    def reach_m(self) -> float:
+        """Radius (m) of a ball about the first joint's origin that holds every reachable tool position."""
+        return self._reach
+
+    @property
+    def reach_centre_m(self) -> np.ndarray:
+        """Centre of the reach ball (world frame, m): the first joint's origin."""
+        return self._reach_centre.copy()
+
+    def __repr__(self) -> str:
+        return f"Arm({self.name!r}, dof={self.dof}, convention={self.spec.convention.value})"
+
+    # ------------------------------------------------------------------ joint values
+    def check_q(self, q: np.ndarray | list[float], *, within_limits: bool = False, what: str = "q"
+                ) -> np.ndarray:
+        """``q`` as a float array of shape (n,) or (B, n); raises :class:`JointValueError` otherwise."""
+        try:
+            arr = np.asarray(q, dtype=float)
+        except (TypeError, ValueError):
+            raise JointValueError(f"{what} must be numbers, got {q!r}") from None
+        if arr.ndim not in (1, 2) or arr.shape[-1] != self.dof:
+            raise JointValueError(f"{what} needs {self.dof} joint values ({', '.join(self.joint_names)}), "
+                                  f"got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise JointValueError(f"{what} must be finite, got {arr.tolist()}")
+        if within_limits:
+            bad = (arr < self.chain.lower - 1e-12) | (arr > self.chain.upper + 1e-12)
+            if np.any(bad):
+                i = int(np.flatnonzero(bad.reshape(-1, self.dof).any(axis=0))[0])
+                raise JointValueError(f"{what}: joint {self.joint_names[i]!r} outside its limits "
+                                      f"[{self.chain.lower[i]:.6g}, {self.chain.upper[i]:.6g}]")
+        return arr
+
+    def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> np.ndarray | bool:
+        """True where ``q`` (n,) or (B, n) lies inside the joint limits."""
+        arr = np.asarray(q, dtype=float)
+        ok = np.all((arr >= self.chain.lower - tol) & (arr <= self.chain.upper + tol), axis=-1)
+        return bool(ok) if arr.ndim == 1 else ok
+
+    def home_q(self) -> np.ndarray:
+        """Zero joint values, clamped into the limits."""
+        return np.clip(np.zeros(self.dof), self.chain.lower, self.chain.upper)
+
+    # ------------------------------------------------------------------ kinematics
+    def fk(self, q: np.ndarray | list[float]) -> np.ndarray:
+        """World pose of the tool, 4×4 (m): ``T_world_base · links(q) · T_flange_tool``.
+
+        ``q`` of shape (n,) gives (4, 4); (B, n) gives (B, 4, 4).
+        """
+        arr = self.check_q(q)
+        T, _, _, _ = self.chain.batch_state(np.atleast_2d(arr))
+        return T[0] if arr.ndim == 1 else T
+
+    def frames(self, q: np.ndarray | list[float]) -> np.ndarray:
+        """Every frame of the chain in the world: base, the n DH link frames, tool → (n+2, 4, 4).
+
+        ``frames[i]`` for 1 ≤ i ≤ n is DH frame i (after link i); for (B, n) input the result is
+        (B, n+2, 4, 4).
+        """
+        arr = self.check_q(q)
+        _, _, _, F = self.chain.batch_state(np.atleast_2d(arr), want_frames=True)
+        assert F is not None
+        return F[0] if arr.ndim == 1 else F
+
+    def frame_names(self) -> list[str]:
+        """Names of :meth:`frames`' entries: ``base``, each joint's name, ``tool``."""
+        return ["base", *self.joint_names, "tool"]
+
+    def jacobian(self, q: np.ndarray | list[float]) -> np.ndarray:
+        """Geometric Jacobian of the tool point in the world frame: (6, n), linear velocity rows first.
+
+        Column i is ``[z_i × (p_tool − o_i); z_i]`` for a revolute joint and ``[z_i; 0]`` for a prismatic
+        one (z_i, o_i: joint i's axis and origin). (B, n) input gives (B, 6, n).
+        """
+        arr = self.check_q(q)
+        T, axes, origins, _ = self.chain.batch_state(np.atleast_2d(arr))
+        J = self.chain.batch_jacobian(T, axes, origins)
+        return J[0] if arr.ndim == 1 else J
+
+    # ------------------------------------------------------------------ inverse kinematics
+    def _options(self, options: IKOptions | None, overrides: dict) -> IKOptions:
+        opts = options or IKOptions()
+        return replace(opts, **overrides) if overrides else opts
+
+    def _unreachable(self, position_m: np.ndarray, tol_m: float) -> str | None:
+        dist = float(np.linalg.norm(position_m - self._reach_centre))
+        if dist > self._reach + tol_m:
+            return (f"unreachable: the target is {dist:.6g} m from the first joint, beyond the arm's "
+                    f"reach of {self._reach:.6g} m")
+        return None
+
+    def ik(self, target: np.ndarray | list, q0: np.ndarray | list[float] | None = None, *,
+           options: IKOptions | None = None, all_solutions: bool = False, **overrides: object) -> IKResult:
+        """Joint values that put the tool at ``target``: a point (3,) (position-only) or a 4×4 pose.
+
+        The search starts at ``q0`` (default: :meth:`home_q`; must be inside the limits) and the result
+        is the solution nearest it. ``options`` / keyword ``overrides`` set :class:`IKOptions` fields
+        (e.g. ``tol_m=1e-5``, ``solver="newton"``). With ``all_solutions`` the search runs its whole
+        budget and ``result.solutions`` lists every distinct solution found. Never raises for a target
+        it cannot reach: ``success`` is False and ``reason`` says why.
+        """
+        opts = self._options(options, overrides)
+        tgt = Target.from_array(target)
+        q_seed = self.home_q() if q0 is None else self.check_q(q0, within_limits=True, what="q0")
+        if q_seed.ndim != 1:
+            raise JointValueError(f"q0 must be one joint vector of {self.dof} values")
+        why = self._unreachable(tgt.position_m, opts.tol_m)
+        if why:
+            return IKResult(q=q_seed.copy(), success=False, position_error=float("nan"),
+                            orientation_error=None if tgt.position_only else float("nan"),
+                            iterations=0, reason=why, searches=0, method="reach bound")
+        if self.planar2r is not None and tgt.position_only:
+            return self._ik_planar2r(tgt, q_seed)
+        out = search(self.chain, tgt, q_seed, opts, want_all=all_solutions)
+        sols = self._nearest_first([q for q, _, _ in out.solutions], q_seed)
+        if sols:
+            q = sols[0]
+            success, reason = True, "converged"
+        else:
+            q = out.best_q if out.best_q is not None else q_seed
+            success, reason = False, out.reason
+        pos, ang = self._errors(q, tgt)
+        return IKResult(q=q, success=success, position_error=pos, orientation_error=ang,
+                        iterations=out.iterations, reason=reason, searches=out.searches,
+                        method=opts.solver.value, solutions=tuple(sols))
+
+    def _errors(self, q: np.ndarray, tgt: Target) -> tuple[float, float | None]:
+        T = self.fk(q)
+        pos = float(np.linalg.norm(T[:3, 3] - tgt.position_m))
+        if tgt.rotation is None:
+            return pos, None
+        c = (np.trace(tgt.rotation.T @ T[:3, :3]) - 1.0) * 0.5
+        return pos, float(np.arccos(np.clip(c, -1.0, 1.0)))
+
+    def _nearest_first(self, qs: list[np.ndarray], q_near: np.ndarray, tol: float = 1e-4
+                       ) -> list[np.ndarray]:
+        """Wrap each solution (mod 2π) toward ``q_near`` inside the limits, drop duplicates, sort by
+        distance to ``q_near``."""
+        fitted = []
+        for q in qs:
+            f = fit_to_limits(q, self.chain.revolute, self.chain.lower, self.chain.upper, q_near)
+            if f is not None and not any(np.max(np.abs(f - g)) < tol for g in fitted):
+                fitted.append(f)
+        fitted.sort(key=lambda f: float(np.linalg.norm(f - q_near)))
+        return fitted
+
+    def _ik_planar2r(self, tgt: Target, q_seed: np.ndarray) -> IKResult:
+        assert self.planar2r is not None
+        cf = self.planar2r.solve(tgt.position_m)
+        sols = self._nearest_first(list(cf.solutions), q_seed)
+        if sols:
+            pos, _ = self._errors(sols[0], tgt)
+            return IKResult(q=sols[0], success=True, position_error=pos, orientation_error=None,
+                            iterations=0, reason="closed form (planar two-link)", searches=0,
+                            method="analytic", solutions=tuple(sols))
+        reason = cf.reason or "both elbow branches lie outside the joint limits"
+        return IKResult(q=q_seed.copy(), success=False, position_error=float("nan"), orientation_error=None,
+                        iterations=0, reason=reason, searches=0, method="analytic")
+
+    def ik_batch(self, targets: np.ndarray, q0: np.ndarray | list[float] | None = None, *,
+                 options: IKOptions | None = None, **overrides: object) -> BatchIKResult:
+        """Solve many targets together: points (N, 3) or poses (N, 4, 4), vectorised over N.
+
+        ``q0`` is one seed for all (n,), one per target (N, n), or None (:meth:`home_q`). Unreachable
+        targets (by the reach bound) fail at once; the rest iterate as one batch with in-place restarts.
+        """
+        opts = self._options(options, overrides)
+        arr = np.asarray(targets, dtype=float)
+        if arr.ndim == 2 and arr.shape[1] == 3:
+            P_t, R_t = arr, None
+        elif arr.ndim == 3 and arr.shape[1:] == (4, 4):
+            P_t, R_t = arr[:, :3, 3], arr[:, :3, :3]
+        else:
+            raise TargetError(f"targets must be points (N, 3) or poses (N, 4, 4), got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise TargetError("targets must be finite")
+        N = arr.shape[0]
+        if q0 is None:
+            Q0 = np.tile(self.home_q(), (N, 1))
+        else:
+            q0a = self.check_q(q0, within_limits=True, what="q0")
+            Q0 = np.tile(q0a, (N, 1)) if q0a.ndim == 1 else q0a
+            if Q0.shape[0] != N:
+                raise JointValueError(f"q0 has {Q0.shape[0]} rows for {N} targets")
+        Q = Q0.copy()
+        success = np.zeros(N, dtype=bool)
+        pos = np.full(N, np.nan)
+        ang = None if R_t is None else np.full(N, np.nan)
+        iters = np.zeros(N, dtype=int)
+        searches = np.zeros(N, dtype=int)
+        dist = np.linalg.norm(P_t - self._reach_centre, axis=1)
+        todo = np.flatnonzero(dist <= self._reach + opts.tol_m)
+        if self.planar2r is not None and R_t is None:
+            for i in todo:
+                r = self._ik_planar2r(Target(P_t[i]), Q0[i])
+                Q[i], success[i], pos[i] = r.q, r.success, r.position_error
+            return BatchIKResult(Q, success, pos, ang, iters, searches)
+        if todo.size:
+            rng = np.random.default_rng(opts.seed)
+            q_s, ok, p_e, a_e, it, se = solve_batch(
+                self.chain, P_t[todo], None if R_t is None else R_t[todo], Q0[todo], opts, rng)
+            Q[todo], success[todo], pos[todo], iters[todo], searches[todo] = q_s, ok, p_e, it, se
+            if ang is not None:
+                ang[todo] = a_e
+        return BatchIKResult(Q, success, pos, ang, iters, searches)
+
+
+def load_arm(path: str | Path) -> Arm:
+    """Load and validate an arm config (YAML) into an :class:`Arm`. Raises :class:`ConfigError`."""
+    return Arm(load_arm_spec(path))

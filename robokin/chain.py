@@ -1,0 +1,225 @@
+"""The kinematic chain compiled from an :class:`~robokin.spec.ArmSpec`: FK, link frames and Jacobians.
+
+Every DH link is ``J(q)·X`` (standard) or ``X·J(q)`` (modified, Craig), with ``J = Rz(theta)·Tz(d)``
+carrying the joint value and the constant ``X = Tx(a)·Rx(alpha) = Rx(alpha)·Tx(a)``. Right-multiplying a
+pose by ``J`` or ``X`` only mixes two of its columns, so FK is a few multiply-adds per joint, and the
+joint axes (``z``) and origins that the geometric Jacobian needs fall out of the same pass.
+
+Two kernels share this formulation:
+
+* a scalar one in plain Python floats, for one joint vector (a single IK solve iterates on it; for 4×4
+  work CPython floats beat numpy's per-call overhead by an order of magnitude), and
+* a batched one in numpy over ``(B, n)`` joint arrays, for FK of many configurations and ``ik_batch``.
+
+All values are SI: metres and radians. Frames are 4×4 homogeneous transforms in the world frame.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from robokin.spec import ArmSpec, Convention
+
+Vec3 = tuple[float, float, float]
+
+
+class ScalarState(NamedTuple):
+    """One FK pass in plain floats: tool position/rotation columns, joint axes and origins (world frame)."""
+
+    p: Vec3
+    x: Vec3
+    y: Vec3
+    z: Vec3
+    axes: list[Vec3]
+    origins: list[Vec3]
+
+
+class Chain:
+    """Compiled DH chain. Build it once per arm; it holds only constants."""
+
+    def __init__(self, spec: ArmSpec) -> None:
+        self.n = spec.dof
+        self.modified = spec.convention is Convention.MODIFIED
+        self.revolute = np.array([j.is_revolute for j in spec.joints])
+        self.lower = np.array([j.limits[0] for j in spec.joints])
+        self.upper = np.array([j.limits[1] for j in spec.joints])
+        theta0 = np.array([j.theta_rad for j in spec.joints])
+        d0 = np.array([j.d_m for j in spec.joints])
+        a = np.array([j.a_m for j in spec.joints])
+        alpha = np.array([j.alpha_rad for j in spec.joints])
+        self.theta0, self.d0, self.a = theta0, d0, a
+        self.cos_alpha, self.sin_alpha = np.cos(alpha), np.sin(alpha)
+        self.T_world_base = np.array(spec.T_world_base, dtype=float)
+        self.T_flange_tool = np.array(spec.T_flange_tool, dtype=float)
+        self.tool_has_rotation = not np.allclose(self.T_flange_tool[:3, :3], np.eye(3), atol=0.0)
+        # plain-float copies for the scalar kernel
+        self._links = [(bool(self.revolute[i]), float(theta0[i]), float(d0[i]), float(a[i]),
+                        float(self.cos_alpha[i]), float(self.sin_alpha[i])) for i in range(self.n)]
+        B = self.T_world_base
+        self._base = (tuple(B[:3, 0]), tuple(B[:3, 1]), tuple(B[:3, 2]), tuple(B[:3, 3]))
+        Tt = self.T_flange_tool
+        self._tool_p = tuple(float(v) for v in Tt[:3, 3])
+        self._tool_R = tuple(tuple(float(v) for v in row) for row in Tt[:3, :3])
+
+    # ------------------------------------------------------------------ scalar kernel
+    def scalar_state(self, q: list[float] | tuple[float, ...]) -> ScalarState:
+        """FK of one joint vector ``q`` (rad / m) in plain floats, with axes and origins for the Jacobian."""
+        (x0, x1, x2), (y0, y1, y2), (z0, z1, z2), (p0, p1, p2) = self._base
+        modified = self.modified
+        cos, sin = math.cos, math.sin
+        axes: list[Vec3] = []
+        origins: list[Vec3] = []
+        for (rev, th0, d0, a, ca, sa), qj in zip(self._links, q):
+            if modified:  # T·X : y' = ca y + sa z ; z' = ca z − sa y ; p' = p + a x
+                p0 += a * x0
+                p1 += a * x1
+                p2 += a * x2
+                y0, z0 = ca * y0 + sa * z0, ca * z0 - sa * y0
+                y1, z1 = ca * y1 + sa * z1, ca * z1 - sa * y1
+                y2, z2 = ca * y2 + sa * z2, ca * z2 - sa * y2
+            axes.append((z0, z1, z2))
+            origins.append((p0, p1, p2))
+            if rev:
+                th, d = th0 + qj, d0
+            else:
+                th, d = th0, d0 + qj
+            c, s = cos(th), sin(th)
+            # T·J : x' = c x + s y ; y' = c y − s x ; p' = p + d z
+            p0 += d * z0
+            p1 += d * z1
+            p2 += d * z2
+            x0, y0 = c * x0 + s * y0, c * y0 - s * x0
+            x1, y1 = c * x1 + s * y1, c * y1 - s * x1
+            x2, y2 = c * x2 + s * y2, c * y2 - s * x2
+            if not modified:
+                p0 += a * x0
+                p1 += a * x1
+                p2 += a * x2
+                y0, z0 = ca * y0 + sa * z0, ca * z0 - sa * y0
+                y1, z1 = ca * y1 + sa * z1, ca * z1 - sa * y1
+                y2, z2 = ca * y2 + sa * z2, ca * z2 - sa * y2
+        t0, t1, t2 = self._tool_p
+        p = (p0 + x0 * t0 + y0 * t1 + z0 * t2, p1 + x1 * t0 + y1 * t1 + z1 * t2,
+             p2 + x2 * t0 + y2 * t1 + z2 * t2)
+        if self.tool_has_rotation:
+            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._tool_R
+            x = (x0 * r00 + y0 * r10 + z0 * r20, x1 * r00 + y1 * r10 + z1 * r20, x2 * r00 + y2 * r10 + z2 * r20)
+            y = (x0 * r01 + y0 * r11 + z0 * r21, x1 * r01 + y1 * r11 + z1 * r21, x2 * r01 + y2 * r11 + z2 * r21)
+            z = (x0 * r02 + y0 * r12 + z0 * r22, x1 * r02 + y1 * r12 + z1 * r22, x2 * r02 + y2 * r12 + z2 * r22)
+            return ScalarState(p, x, y, z, axes, origins)
+        return ScalarState(p, (x0, x1, x2), (y0, y1, y2), (z0, z1, z2), axes, origins)
+
+    def scalar_jacobian(self, st: ScalarState, position_only: bool = False) -> list[list[float]]:
+        """Geometric Jacobian rows (linear x, y, z, then angular x, y, z) from one :class:`ScalarState`."""
+        p0, p1, p2 = st.p
+        rows: list[list[float]] = [[], [], []] if position_only else [[], [], [], [], [], []]
+        r0, r1, r2 = rows[0], rows[1], rows[2]
+        for rev, (z0, z1, z2), (o0, o1, o2) in zip(self.revolute, st.axes, st.origins):
+            if rev:
+                d0, d1, d2 = p0 - o0, p1 - o1, p2 - o2
+                r0.append(z1 * d2 - z2 * d1)
+                r1.append(z2 * d0 - z0 * d2)
+                r2.append(z0 * d1 - z1 * d0)
+            else:
+                r0.append(z0)
+                r1.append(z1)
+                r2.append(z2)
+            if not position_only:
+                if rev:
+                    rows[3].append(z0)
+                    rows[4].append(z1)
+                    rows[5].append(z2)
+                else:
+                    rows[3].append(0.0)
+                    rows[4].append(0.0)
+                    rows[5].append(0.0)
+        return rows
+
+    # ------------------------------------------------------------------ batched kernel
+    def batch_state(self, Q: np.ndarray, want_frames: bool = False
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """FK of ``Q`` (B, n) → (T_world_tool (B,4,4), axes (B,n,3), origins (B,n,3), frames or None).
+
+        ``frames`` (with ``want_frames``) is (B, n+2, 4, 4): base, the n DH link frames, tool.
+        """
+        Q = np.asarray(Q, dtype=float)
+        nb = Q.shape[0]
+        Bm = self.T_world_base
+        x = np.broadcast_to(Bm[:3, 0], (nb, 3))
+        y = np.broadcast_to(Bm[:3, 1], (nb, 3))
+        z = np.broadcast_to(Bm[:3, 2], (nb, 3))
+        p = np.broadcast_to(Bm[:3, 3], (nb, 3))
+        axes = np.empty((nb, self.n, 3))
+        origins = np.empty((nb, self.n, 3))
+        frames = np.empty((nb, self.n + 2, 4, 4)) if want_frames else None
+        if frames is not None:
+            frames[:, 0] = Bm
+        theta = np.where(self.revolute, self.theta0 + Q, self.theta0)
+        dist = np.where(self.revolute, self.d0, self.d0 + Q)
+        cth, sth = np.cos(theta), np.sin(theta)
+        for j in range(self.n):
+            a, ca, sa = self.a[j], self.cos_alpha[j], self.sin_alpha[j]
+            if self.modified:
+                p = p + a * x
+                y, z = ca * y + sa * z, ca * z - sa * y
+            axes[:, j] = z
+            origins[:, j] = p
+            c, s = cth[:, j:j + 1], sth[:, j:j + 1]
+            p = p + dist[:, j:j + 1] * z
+            x, y = c * x + s * y, c * y - s * x
+            if not self.modified:
+                p = p + a * x
+                y, z = ca * y + sa * z, ca * z - sa * y
+            if frames is not None:
+                _fill(frames[:, j + 1], x, y, z, p)
+        Tt = self.T_flange_tool
+        p_tool = p + x * Tt[0, 3] + y * Tt[1, 3] + z * Tt[2, 3]
+        R = np.stack([x, y, z], axis=-1) @ Tt[:3, :3]
+        T = np.zeros((nb, 4, 4))
+        T[:, :3, :3] = R
+        T[:, :3, 3] = p_tool
+        T[:, 3, 3] = 1.0
+        if frames is not None:
+            frames[:, -1] = T
+        return T, axes, origins, frames
+
+    def batch_jacobian(self, T: np.ndarray, axes: np.ndarray, origins: np.ndarray,
+                       position_only: bool = False) -> np.ndarray:
+        """Geometric Jacobians (B, 6 or 3, n) from :meth:`batch_state` outputs (linear rows first)."""
+        d = T[:, None, :3, 3] - origins
+        lin = np.where(self.revolute[None, :, None], np.cross(axes, d), axes)
+        if position_only:
+            return np.swapaxes(lin, 1, 2)
+        ang = np.where(self.revolute[None, :, None], axes, 0.0)
+        return np.concatenate([np.swapaxes(lin, 1, 2), np.swapaxes(ang, 1, 2)], axis=1)
+
+    # ------------------------------------------------------------------ reach
+    def reach_bound(self) -> tuple[np.ndarray, float]:
+        """A ball that provably holds every tool position: (centre in world, radius in m).
+
+        The centre is the first joint's origin, which no joint moves; the radius adds the lengths of the
+        translations after it (``a`` and ``d`` are orthogonal within a link; prismatic ``d`` at its extreme).
+        """
+        d_max = np.where(self.revolute, np.abs(self.d0),
+                         np.maximum(np.abs(self.d0 + self.lower), np.abs(self.d0 + self.upper)))
+        T = self.T_world_base.copy()
+        if self.modified:
+            ca, sa, a = self.cos_alpha[0], self.sin_alpha[0], self.a[0]
+            T = T @ np.array([[1, 0, 0, a], [0, ca, -sa, 0], [0, sa, ca, 0], [0, 0, 0, 1.0]])
+            radius = d_max[0] + float(np.sum(np.hypot(self.a[1:], d_max[1:])))
+        else:
+            radius = float(np.sum(np.hypot(self.a, d_max)))
+        radius += float(np.linalg.norm(self.T_flange_tool[:3, 3]))
+        return T[:3, 3].copy(), radius
+
+
+def _fill(out: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray, p: np.ndarray) -> None:
+    out[:, :3, 0] = x
+    out[:, :3, 1] = y
+    out[:, :3, 2] = z
+    out[:, :3, 3] = p
+    out[:, 3, :3] = 0.0
+    out[:, 3, 3] = 1.0

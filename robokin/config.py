@@ -1,0 +1,359 @@
+"""Arm configs: YAML files of DH parameters → :class:`robokin.spec.ArmSpec` in SI units.
+
+Every problem is reported as a :class:`robokin.errors.ConfigError` that names the file, the line, the
+key path (``joints[2].alpha``), the bad value and what was expected. The accepted keys are listed in
+the ``*_KEYS`` tables below; anything else is refused with a "did you mean".
+"""
+
+from __future__ import annotations
+
+import ast
+import difflib
+import math
+import operator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from robokin.errors import ConfigError
+from robokin.spec import ArmSpec, BusSpec, Convention, JointSpec, JointType, ServoSpec
+from robokin.transforms import pose_from_xyz_rpy
+from robokin.units import AngleUnit, LengthUnit
+from robokin.yaml_lines import LineDict, LineList, load_with_lines
+
+TOP_KEYS = ("name", "description", "source", "units", "convention", "base", "tool", "joints", "bus")
+UNITS_KEYS = ("length", "angle")
+FRAME_KEYS = ("xyz", "rpy")
+JOINT_KEYS = ("name", "type", "a", "alpha", "d", "theta", "limits", "servo", "max_velocity",
+              "max_acceleration", "source")
+SERVO_KEYS = ("id", "model", "zero_tick", "direction", "gear_ratio", "travel_per_rev")
+BUS_KEYS = ("port", "baudrate", "protocol")
+
+_BAUDRATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)
+
+
+class _Ctx:
+    """Where we are in the file, for error messages."""
+
+    def __init__(self, path: str | None) -> None:
+        self.path = path
+
+    def fail(self, key: str, message: str, line: int | None = None) -> ConfigError:
+        return ConfigError(message, path=self.path, key=key or None, line=line)
+
+
+def _line_of(container: Any, key: Any) -> int | None:
+    lines = getattr(container, "lines", None)
+    if lines and key in lines:
+        return lines[key]
+    return getattr(container, "line", None)
+
+
+def _choices(items: tuple[str, ...] | list[str]) -> str:
+    return ", ".join(items)
+
+
+def _check_keys(ctx: _Ctx, mapping: LineDict, allowed: tuple[str, ...], where: str) -> None:
+    for key in mapping:
+        if key not in allowed:
+            name = f"{where}.{key}" if where else str(key)
+            close = difflib.get_close_matches(str(key), allowed, n=1, cutoff=0.6)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise ctx.fail(name, f"unknown key {key!r}; {hint}valid keys: {_choices(allowed)}",
+                           _line_of(mapping, key))
+
+
+def _as_mapping(ctx: _Ctx, value: Any, key: str, line: int | None) -> LineDict:
+    if not isinstance(value, dict):
+        raise ctx.fail(key, f"expected a mapping (key: value lines), got {_show(value)}", line)
+    return value  # type: ignore[return-value]
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, str):
+        return repr(value)
+    if value is None:
+        return "nothing (null)"
+    return f"{value!r} ({type(value).__name__})"
+
+
+_BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
+           ast.Pow: operator.pow}
+_UNARY = {ast.USub: operator.neg, ast.UAdd: operator.pos}
+
+
+def _eval_expr(text: str) -> float:
+    """Evaluate a tiny arithmetic expression such as ``pi/2`` or ``-0.5*pi`` (numbers, pi, + - * / **)."""
+    def ev(node: ast.AST) -> float:
+        if isinstance(node, ast.Expression):
+            return ev(node.body)
+        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) \
+                and not isinstance(node.value, bool):
+            return float(node.value)
+        if isinstance(node, ast.Name) and node.id == "pi":
+            return math.pi
+        if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
+            return _BINOPS[type(node.op)](ev(node.left), ev(node.right))
+        if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
+            return _UNARY[type(node.op)](ev(node.operand))
+        raise ValueError(text)
+    return ev(ast.parse(text.strip(), mode="eval"))
+
+
+def _number(ctx: _Ctx, value: Any, key: str, line: int | None) -> float:
+    """A finite real number; strings like ``pi/2`` are accepted as arithmetic on numbers and ``pi``."""
+    if isinstance(value, bool) or value is None:
+        raise ctx.fail(key, f"expected a number, got {_show(value)}", line)
+    if isinstance(value, (int, float)):
+        out = float(value)
+    elif isinstance(value, str):
+        try:
+            out = float(_eval_expr(value))
+        except (ValueError, SyntaxError, ZeroDivisionError, OverflowError, TypeError):
+            raise ctx.fail(key, f"expected a number (or arithmetic with pi such as 'pi/2'), "
+                                f"got {_show(value)}", line) from None
+    else:
+        raise ctx.fail(key, f"expected a number, got {_show(value)}", line)
+    if not math.isfinite(out):
+        raise ctx.fail(key, f"expected a finite number, got {value!r}", line)
+    return out
+
+
+def _integer(ctx: _Ctx, value: Any, key: str, line: int | None, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ctx.fail(key, f"expected a whole number from {lo} to {hi}, got {_show(value)}", line)
+    if not lo <= value <= hi:
+        raise ctx.fail(key, f"expected a whole number from {lo} to {hi}, got {value}", line)
+    return value
+
+
+def _string(ctx: _Ctx, value: Any, key: str, line: int | None) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise ctx.fail(key, f"expected a non-empty text, got {_show(value)}", line)
+    return value
+
+
+def _enum(ctx: _Ctx, enum_type: Any, value: Any, key: str, line: int | None) -> Any:
+    names = [m.value for m in enum_type]
+    if isinstance(value, str):
+        for member in enum_type:
+            if member.value == value.strip().lower():
+                return member
+    close = difflib.get_close_matches(str(value), names, n=1, cutoff=0.5)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    raise ctx.fail(key, f"unknown value {_show(value)}; expected one of: {_choices(names)}{hint}", line)
+
+
+def _vector(ctx: _Ctx, value: Any, key: str, line: int | None, n: int) -> list[float]:
+    if not isinstance(value, list) or len(value) != n:
+        raise ctx.fail(key, f"expected a list of {n} numbers, got {_show(value)}", line)
+    return [_number(ctx, v, f"{key}[{i}]", _line_of(value, i) or line) for i, v in enumerate(value)]
+
+
+def _frame(ctx: _Ctx, raw: Any, key: str, line: int | None, m_per: float, rad_per: float) -> np.ndarray:
+    if raw is None:
+        return np.eye(4)
+    mapping = _as_mapping(ctx, raw, key, line)
+    _check_keys(ctx, mapping, FRAME_KEYS, key)
+    xyz = [0.0, 0.0, 0.0]
+    rpy = [0.0, 0.0, 0.0]
+    if "xyz" in mapping:
+        xyz = _vector(ctx, mapping["xyz"], f"{key}.xyz", _line_of(mapping, "xyz"), 3)
+    if "rpy" in mapping:
+        rpy = _vector(ctx, mapping["rpy"], f"{key}.rpy", _line_of(mapping, "rpy"), 3)
+    return pose_from_xyz_rpy(np.array(xyz) * m_per, np.array(rpy) * rad_per)
+
+
+def _servo(ctx: _Ctx, raw: Any, key: str, line: int | None, m_per: float) -> ServoSpec:
+    mapping = _as_mapping(ctx, raw, key, line)
+    _check_keys(ctx, mapping, SERVO_KEYS, key)
+    for required in ("id", "model"):
+        if required not in mapping:
+            raise ctx.fail(f"{key}.{required}", "missing; a servo needs an id (0-252) and a model "
+                                                 "(e.g. XM430-W350)", mapping.line)
+    servo_id = _integer(ctx, mapping["id"], f"{key}.id", _line_of(mapping, "id"), 0, 252)
+    model = _string(ctx, mapping["model"], f"{key}.model", _line_of(mapping, "model")).strip()
+    zero_tick = None
+    if "zero_tick" in mapping:
+        zero_tick = _integer(ctx, mapping["zero_tick"], f"{key}.zero_tick", _line_of(mapping, "zero_tick"),
+                             -(2**31), 2**31 - 1)
+    direction = 1
+    if "direction" in mapping:
+        direction = mapping["direction"]
+        if isinstance(direction, bool) or direction not in (1, -1):
+            raise ctx.fail(f"{key}.direction", f"expected 1 or -1, got {_show(direction)}",
+                           _line_of(mapping, "direction"))
+    gear = 1.0
+    if "gear_ratio" in mapping:
+        gear = _number(ctx, mapping["gear_ratio"], f"{key}.gear_ratio", _line_of(mapping, "gear_ratio"))
+        if gear <= 0:
+            raise ctx.fail(f"{key}.gear_ratio", f"expected a positive number, got {gear:g}",
+                           _line_of(mapping, "gear_ratio"))
+    travel = None
+    if "travel_per_rev" in mapping:
+        travel = _number(ctx, mapping["travel_per_rev"], f"{key}.travel_per_rev",
+                         _line_of(mapping, "travel_per_rev")) * m_per
+        if travel <= 0:
+            raise ctx.fail(f"{key}.travel_per_rev", "expected a positive length per servo turn, "
+                                                    f"got {mapping['travel_per_rev']!r}",
+                           _line_of(mapping, "travel_per_rev"))
+    return ServoSpec(id=servo_id, model=model, zero_tick=zero_tick, direction=int(direction),
+                     gear_ratio=gear, travel_per_rev_m=travel)
+
+
+def _joint(ctx: _Ctx, raw: Any, index: int, line: int | None, m_per: float, rad_per: float) -> JointSpec:
+    key = f"joints[{index}]"
+    mapping = _as_mapping(ctx, raw, key, line)
+    _check_keys(ctx, mapping, JOINT_KEYS, key)
+
+    def get(name: str, default: Any = None, required: bool = False) -> Any:
+        if name not in mapping:
+            if required:
+                raise ctx.fail(f"{key}.{name}", "missing (required)", mapping.line)
+            return default
+        return mapping[name]
+
+    def num(name: str, factor: float) -> float:
+        if name not in mapping:
+            return 0.0
+        return _number(ctx, mapping[name], f"{key}.{name}", _line_of(mapping, name)) * factor
+
+    name = _string(ctx, get("name", required=True), f"{key}.name", _line_of(mapping, "name")).strip()
+    jtype = _enum(ctx, JointType, get("type", required=True), f"{key}.type", _line_of(mapping, "type"))
+    value_factor = rad_per if jtype is JointType.REVOLUTE else m_per
+    unit = "angle" if jtype is JointType.REVOLUTE else "length"
+    raw_limits = get("limits", required=True)
+    lo, hi = _vector(ctx, raw_limits, f"{key}.limits", _line_of(mapping, "limits"), 2)
+    if not lo < hi:
+        raise ctx.fail(f"{key}.limits", f"expected [lower, upper] with lower < upper, got [{lo:g}, {hi:g}]",
+                       _line_of(mapping, "limits"))
+    servo = None
+    if get("servo") is not None:
+        servo = _servo(ctx, mapping["servo"], f"{key}.servo", _line_of(mapping, "servo"), m_per)
+    limits_out = {}
+    for lim in ("max_velocity", "max_acceleration"):
+        if lim in mapping:
+            v = _number(ctx, mapping[lim], f"{key}.{lim}", _line_of(mapping, lim))
+            if v <= 0:
+                raise ctx.fail(f"{key}.{lim}", f"expected a positive number ({unit} units per second"
+                                               f"{'' if lim == 'max_velocity' else ' squared'}), got {v:g}",
+                               _line_of(mapping, lim))
+            limits_out[lim] = v * value_factor
+    return JointSpec(
+        name=name, type=jtype, a_m=num("a", m_per), alpha_rad=num("alpha", rad_per), d_m=num("d", m_per),
+        theta_rad=num("theta", rad_per), limits=(lo * value_factor, hi * value_factor), servo=servo,
+        max_velocity=limits_out.get("max_velocity"), max_acceleration=limits_out.get("max_acceleration"))
+
+
+def _bus(ctx: _Ctx, raw: Any, line: int | None) -> BusSpec:
+    if raw is None:
+        return BusSpec()
+    mapping = _as_mapping(ctx, raw, "bus", line)
+    _check_keys(ctx, mapping, BUS_KEYS, "bus")
+    port = None
+    if "port" in mapping:
+        port = _string(ctx, mapping["port"], "bus.port", _line_of(mapping, "port"))
+    baud = None
+    if "baudrate" in mapping:
+        baud = mapping["baudrate"]
+        if isinstance(baud, bool) or baud not in _BAUDRATES:
+            raise ctx.fail("bus.baudrate", f"expected one of {', '.join(map(str, _BAUDRATES))}, "
+                                           f"got {_show(baud)}", _line_of(mapping, "baudrate"))
+    protocol = None
+    if "protocol" in mapping:
+        protocol = mapping["protocol"]
+        if isinstance(protocol, bool) or protocol not in (1, 2, 1.0, 2.0):
+            raise ctx.fail("bus.protocol", f"expected 1 or 2, got {_show(protocol)}",
+                           _line_of(mapping, "protocol"))
+        protocol = int(protocol)
+    return BusSpec(port=port, baudrate=baud, protocol=protocol)
+
+
+def parse_arm(data: Any, path: str | None = None) -> ArmSpec:
+    """Validate a parsed YAML document (as from :func:`robokin.yaml_lines.load_with_lines`) into a spec."""
+    ctx = _Ctx(path)
+    top = _as_mapping(ctx, data, "", getattr(data, "line", 1))
+    _check_keys(ctx, top, TOP_KEYS, "")
+    for required in ("name", "joints"):
+        if required not in top:
+            raise ctx.fail(required, "missing (required); a config needs at least 'name' and 'joints'", 1)
+    name = _string(ctx, top["name"], "name", _line_of(top, "name")).strip()
+
+    length_unit, angle_unit = LengthUnit.M, AngleUnit.DEG
+    if top.get("units") is not None:
+        units = _as_mapping(ctx, top["units"], "units", _line_of(top, "units"))
+        _check_keys(ctx, units, UNITS_KEYS, "units")
+        if "length" in units:
+            length_unit = _enum(ctx, LengthUnit, units["length"], "units.length", _line_of(units, "length"))
+        if "angle" in units:
+            angle_unit = _enum(ctx, AngleUnit, units["angle"], "units.angle", _line_of(units, "angle"))
+    m_per, rad_per = length_unit.to_si, angle_unit.to_si
+
+    convention = Convention.STANDARD
+    if "convention" in top:
+        convention = _enum(ctx, Convention, top["convention"], "convention", _line_of(top, "convention"))
+
+    raw_joints = top["joints"]
+    if not isinstance(raw_joints, list) or not raw_joints:
+        raise ctx.fail("joints", f"expected a non-empty list of joints, got {_show(raw_joints)}",
+                       _line_of(top, "joints"))
+    joints = tuple(_joint(ctx, j, i, _line_of(raw_joints, i), m_per, rad_per)
+                   for i, j in enumerate(raw_joints))
+
+    seen_names: dict[str, int] = {}
+    seen_ids: dict[int, int] = {}
+    for i, joint in enumerate(joints):
+        if joint.name in seen_names:
+            raise ctx.fail(f"joints[{i}].name", f"duplicate joint name {joint.name!r} "
+                                                f"(also joints[{seen_names[joint.name]}])",
+                           _line_of(raw_joints[i], "name"))
+        seen_names[joint.name] = i
+        if joint.servo is not None:
+            if joint.servo.id in seen_ids:
+                raise ctx.fail(f"joints[{i}].servo.id", f"duplicate servo id {joint.servo.id} "
+                                                        f"(also joints[{seen_ids[joint.servo.id]}])",
+                               _line_of(raw_joints[i], "servo"))
+            seen_ids[joint.servo.id] = i
+
+    T_world_base = _frame(ctx, top.get("base"), "base", _line_of(top, "base"), m_per, rad_per)
+    T_flange_tool = _frame(ctx, top.get("tool"), "tool", _line_of(top, "tool"), m_per, rad_per)
+    bus = _bus(ctx, top.get("bus"), _line_of(top, "bus"))
+    source = top.get("source")
+    description = top.get("description")
+    return ArmSpec(name=name, convention=convention, joints=joints, T_world_base=T_world_base,
+                   T_flange_tool=T_flange_tool, length_unit=length_unit, angle_unit=angle_unit, bus=bus,
+                   source=None if source is None else str(source),
+                   description=None if description is None else str(description), path=path)
+
+
+def parse_arm_text(text: str, path: str | None = None) -> ArmSpec:
+    """Parse YAML text into an :class:`ArmSpec`; YAML syntax errors become :class:`ConfigError` with a line."""
+    try:
+        data = load_with_lines(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        line = mark.line + 1 if mark is not None else None
+        raise ConfigError(f"YAML syntax error: {problem}", path=path, line=line) from None
+    if data is None:
+        raise ConfigError("the file is empty; a config needs at least 'name' and 'joints'", path=path)
+    return parse_arm(data, path)
+
+
+def load_arm_spec(path: str | Path) -> ArmSpec:
+    """Read and validate the arm config at ``path``."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError("no such file", path=str(path)) from None
+    except IsADirectoryError:
+        raise ConfigError("is a directory, not a config file", path=str(path)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read: {exc}", path=str(path)) from None
+    return parse_arm_text(text, str(path))
+
+
+__all__ = ["LineList", "load_arm_spec", "parse_arm", "parse_arm_text"]

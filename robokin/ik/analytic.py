@@ -1,0 +1,127 @@
+"""Closed-form IK where the geometry allows it, found from the chain's geometry rather than its name.
+
+:class:`Planar2R` is the lecture's two-link solution (§9.1.3), generalised to any DH table whose two
+revolute axes are parallel (either convention, any offsets and tool point): the elbow angle from the law
+of cosines, both branches, workspace annulus ``|l1 − l2| ≤ r ≤ l1 + l2``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from robokin.chain import Chain
+
+
+@dataclass(frozen=True)
+class ClosedForm:
+    """Every exact solution of a closed form (may be empty), or why there is none."""
+
+    solutions: tuple[np.ndarray, ...]
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class Planar2R:
+    """Two revolute joints with parallel axes moving a tool point in a plane.
+
+    In the plane through joint 1's origin ``o1`` perpendicular to its axis ``z``: ``l1`` is the distance
+    between the axes, ``l2`` from axis 2 to the tool point, ``phi0`` the direction of link 1 and ``beta``
+    the angle from link 1 to link 2 at ``q = 0``; ``s2`` is +1 when axis 2 points along axis 1, −1 when it
+    points against it. ``height_m`` is the tool's fixed offset along ``z``.
+    """
+
+    o1: np.ndarray
+    z: np.ndarray
+    ex: np.ndarray
+    ey: np.ndarray
+    l1: float
+    l2: float
+    phi0: float
+    beta: float
+    s2: float
+    height_m: float
+
+    @staticmethod
+    def detect(chain: Chain) -> Planar2R | None:
+        """The closed form for ``chain`` when it is a planar two-link arm, else None."""
+        if chain.n != 2 or not bool(np.all(chain.revolute)):
+            return None
+        T, axes, origins, _ = chain.batch_state(np.zeros((1, 2)))
+        z1, z2 = axes[0, 0], axes[0, 1]
+        if np.linalg.norm(np.cross(z1, z2)) > 1e-9:
+            return None
+        o1, o2, pt = origins[0, 0], origins[0, 1], T[0, :3, 3]
+        ref = chain.T_world_base[:3, 0] if abs(chain.T_world_base[:3, 0] @ z1) < 0.9 \
+            else chain.T_world_base[:3, 1]
+        ex = ref - (ref @ z1) * z1
+        ex /= np.linalg.norm(ex)
+        ey = np.cross(z1, ex)
+        u1 = np.array([(o2 - o1) @ ex, (o2 - o1) @ ey])
+        u2 = np.array([(pt - o2) @ ex, (pt - o2) @ ey])
+        l1, l2 = float(np.linalg.norm(u1)), float(np.linalg.norm(u2))
+        if l1 < 1e-9 or l2 < 1e-9:
+            return None
+        phi0 = math.atan2(u1[1], u1[0])
+        beta = math.atan2(u2[1], u2[0]) - phi0
+        return Planar2R(o1=o1, z=z1, ex=ex, ey=ey, l1=l1, l2=l2, phi0=phi0, beta=beta,
+                        s2=float(np.sign(z1 @ z2)), height_m=float((pt - o1) @ z1))
+
+    @property
+    def annulus_m(self) -> tuple[float, float]:
+        """Inner and outer radius (m) of the reachable annulus about joint 1's axis."""
+        return abs(self.l1 - self.l2), self.l1 + self.l2
+
+    def solve(self, position_m: np.ndarray, tol_m: float = 1e-9) -> ClosedForm:
+        """Both elbow branches for a point (world frame, m), joint values wrapped to (−π, π]."""
+        d = np.asarray(position_m, dtype=float) - self.o1
+        off_plane = float(d @ self.z) - self.height_m
+        if abs(off_plane) > max(tol_m, 1e-9):
+            return ClosedForm((), f"unreachable: the target is {abs(off_plane):.6g} m off the arm's plane "
+                                  "(a planar two-link arm cannot leave it)")
+        x, y = float(d @ self.ex), float(d @ self.ey)
+        r = math.hypot(x, y)
+        inner, outer = self.annulus_m
+        if r > outer + tol_m or r < inner - tol_m:
+            return ClosedForm((), f"unreachable: the target is {r:.6g} m from the first joint's axis, "
+                                  f"outside the workspace annulus [{inner:.6g}, {outer:.6g}] m")
+        cos_g = max(-1.0, min(1.0, (r * r - self.l1 ** 2 - self.l2 ** 2) / (2 * self.l1 * self.l2)))
+        g = math.acos(cos_g)
+        sols = []
+        for gamma in ((g, -g) if g > 1e-12 else (g,)):
+            q2 = self.s2 * (gamma - self.beta)
+            q1 = math.atan2(y, x) - self.phi0 - math.atan2(self.l2 * math.sin(gamma),
+                                                           self.l1 + self.l2 * math.cos(gamma))
+            sols.append(np.array([_wrap(q1), _wrap(q2)]))
+        return ClosedForm(tuple(sols))
+
+
+def _wrap(angle_rad: float) -> float:
+    """Angle into (−π, π]."""
+    a = math.fmod(angle_rad + math.pi, 2 * math.pi)
+    if a <= 0:
+        a += 2 * math.pi
+    return a - math.pi
+
+
+def fit_to_limits(q: np.ndarray, revolute: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                  q_near: np.ndarray) -> np.ndarray | None:
+    """The joint vector equal to ``q`` modulo 2π on revolute joints that lies inside the limits and is
+    nearest ``q_near``; None when no such vector exists."""
+    out = np.array(q, dtype=float)
+    two_pi = 2 * math.pi
+    for i in range(len(out)):
+        if not revolute[i]:
+            if not lower[i] - 1e-12 <= out[i] <= upper[i] + 1e-12:
+                return None
+            continue
+        k_lo = math.ceil((lower[i] - out[i]) / two_pi - 1e-12)
+        k_hi = math.floor((upper[i] - out[i]) / two_pi + 1e-12)
+        if k_lo > k_hi:
+            return None
+        k_best = round((q_near[i] - out[i]) / two_pi)
+        k = min(max(k_best, k_lo), k_hi)
+        out[i] = min(max(out[i] + k * two_pi, lower[i]), upper[i])
+    return out

@@ -1,0 +1,150 @@
+"""Numerical IK for one target, iterating on the scalar kernel of :class:`robokin.chain.Chain`.
+
+Each iteration: FK (with axes and origins) → error ``e`` (position; plus the rotation vector of
+``R_target·Rᵀ`` for a pose) → geometric Jacobian ``J`` → step → projection onto the joint limits.
+
+* LM (default): ``dq = (JᵀJ + λI)⁻¹ Jᵀe`` with Sugihara's error-scaled damping ``λ = ½‖e‖² + w̄``
+  (solved in the smaller of the n×n and m×m forms, which are equal for λ > 0).
+* Newton: the lecture's ``dq = J⁺ e`` with the Moore–Penrose pseudo-inverse (minimal-norm step).
+
+Joints are clamped into their limits after every step, so the search never leaves them. A search ends
+when it converges, runs ``max_iterations``, or stops improving for ``patience`` iterations; the next one
+starts from a random joint vector (seeded, so results are reproducible) until ``max_searches`` or
+``timeout_s``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from robokin.chain import Chain, ScalarState
+from robokin.ik.result import IKOptions, Solver, Target
+from robokin.transforms import rotvec_from_matrix
+
+
+def pose_error(st: ScalarState, p_t: tuple[float, float, float],
+               R_t: tuple[tuple[float, ...], ...] | None) -> tuple[list[float], float, float]:
+    """Error vector (m, then rad), its position norm (m) and rotation angle (rad) for one FK state.
+
+    ``R_t`` is given as its three columns (x, y, z axes of the target frame).
+    """
+    p = st.p
+    e0, e1, e2 = p_t[0] - p[0], p_t[1] - p[1], p_t[2] - p[2]
+    pos = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+    if R_t is None:
+        return [e0, e1, e2], pos, 0.0
+    tx, ty, tz = R_t
+    x, y, z = st.x, st.y, st.z
+    tr = (tx[0] * x[0] + tx[1] * x[1] + tx[2] * x[2] + ty[0] * y[0] + ty[1] * y[1] + ty[2] * y[2]
+          + tz[0] * z[0] + tz[1] * z[1] + tz[2] * z[2])
+    # w = vee(R_err − R_errᵀ) with R_err = R_t·Rᵀ = Σ t_k r_kᵀ  →  w = Σ r_k × t_k
+    w0 = x[1] * tx[2] - x[2] * tx[1] + y[1] * ty[2] - y[2] * ty[1] + z[1] * tz[2] - z[2] * tz[1]
+    w1 = x[2] * tx[0] - x[0] * tx[2] + y[2] * ty[0] - y[0] * ty[2] + z[2] * tz[0] - z[0] * tz[2]
+    w2 = x[0] * tx[1] - x[1] * tx[0] + y[0] * ty[1] - y[1] * ty[0] + z[0] * tz[1] - z[1] * tz[0]
+    c = max(-1.0, min(1.0, (tr - 1.0) * 0.5))
+    angle = math.acos(c)
+    if angle < 1e-6:
+        k = 0.5 + angle * angle / 12.0
+    elif angle < math.pi - 1e-3:
+        k = angle / (2.0 * math.sin(angle))
+    else:  # near a half turn the skew part vanishes: take the full logarithm
+        R_err = np.outer(tx, x) + np.outer(ty, y) + np.outer(tz, z)
+        v = rotvec_from_matrix(R_err)
+        return [e0, e1, e2, float(v[0]), float(v[1]), float(v[2])], pos, angle
+    return [e0, e1, e2, w0 * k, w1 * k, w2 * k], pos, angle
+
+
+def lm_step(J: list[list[float]], e: list[float], lam: float) -> list[float] | None:
+    """Damped least-squares step ``Jᵀ(JJᵀ + λI)⁻¹e``, or the equal n×n form ``(JᵀJ + λI)⁻¹Jᵀe`` when
+    n ≤ m (the smaller system is solved). None if the system is singular."""
+    Ja = np.array(J)
+    m, n = Ja.shape
+    try:
+        if n > m:
+            A = Ja @ Ja.T
+            A.flat[:: m + 1] += lam
+            return (Ja.T @ np.linalg.solve(A, e)).tolist()
+        A = Ja.T @ Ja
+        A.flat[:: n + 1] += lam
+        return np.linalg.solve(A, Ja.T @ e).tolist()
+    except np.linalg.LinAlgError:
+        return None
+
+
+def newton_step(J: list[list[float]], e: list[float]) -> list[float]:
+    """The lecture's step ``J⁺ e`` (Moore–Penrose pseudo-inverse: minimal-norm change of the joints)."""
+    return (np.linalg.pinv(np.array(J)) @ np.array(e)).tolist()
+
+
+class SearchOutcome:
+    """What the restarts found: every converged joint vector and the best failing one."""
+
+    __slots__ = ("best_angle", "best_pos", "best_q", "iterations", "reason", "searches", "solutions")
+
+    def __init__(self) -> None:
+        self.solutions: list[tuple[np.ndarray, float, float]] = []
+        self.best_q: np.ndarray | None = None
+        self.best_pos = math.inf
+        self.best_angle = math.inf
+        self.iterations = 0
+        self.searches = 0
+        self.reason = ""
+
+
+def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, want_all: bool = False,
+           rng: np.random.Generator | None = None) -> SearchOutcome:
+    """Run searches from ``q0`` then random seeds until one converges (or, ``want_all``, until the budget
+    is spent); return every converged vector (m-error, rad-error) and the best attempt."""
+    rng = rng if rng is not None else np.random.default_rng(opts.seed)
+    lower, upper = chain.lower.tolist(), chain.upper.tolist()
+    p_t = tuple(float(v) for v in target.position_m)
+    R_t = None if target.rotation is None else tuple(tuple(float(v) for v in target.rotation[:, k])
+                                                     for k in range(3))
+    position_only = R_t is None
+    tol_m, tol_rad, w_bar = opts.tol_m, opts.tol_rad, opts.damping
+    newton = opts.solver is Solver.NEWTON
+    out = SearchOutcome()
+    deadline = time.perf_counter() + opts.timeout_s
+    seed = [min(max(v, lo), hi) for v, lo, hi in zip(q0.tolist(), lower, upper)]
+    n = chain.n
+    timed_out = False
+    while out.searches < opts.max_searches:
+        out.searches += 1
+        q = seed
+        best_E, best_it = math.inf, 0
+        for it in range(opts.max_iterations + 1):
+            st = chain.scalar_state(q)
+            e, pos, ang = pose_error(st, p_t, R_t)
+            if pos < out.best_pos or (pos == out.best_pos and ang < out.best_angle):
+                out.best_q, out.best_pos, out.best_angle = np.array(q), pos, ang
+            if pos < tol_m and ang < tol_rad:
+                out.solutions.append((np.array(q), pos, ang))
+                break
+            E = 0.5 * sum(v * v for v in e)
+            if best_E * 0.99 > E:
+                best_E, best_it = E, it
+            elif it - best_it >= opts.patience or it == opts.max_iterations:
+                break
+            out.iterations += 1
+            J = chain.scalar_jacobian(st, position_only)
+            dq = newton_step(J, e) if newton else lm_step(J, e, E + w_bar)
+            if dq is None:
+                break
+            q = [min(max(q[i] + dq[i], lower[i]), upper[i]) for i in range(n)]
+        if out.solutions and not want_all:
+            break
+        if time.perf_counter() > deadline:
+            timed_out = True
+            break
+        seed = (lower + rng.random(n) * (np.array(upper) - lower)).tolist()
+    if out.solutions:
+        out.reason = "converged"
+    elif timed_out:
+        out.reason = f"no solution within the time limit ({opts.timeout_s:g} s, {out.searches} searches)"
+    else:
+        out.reason = (f"no solution in {out.searches} searches of up to {opts.max_iterations} iterations "
+                      "inside the joint limits")
+    return out

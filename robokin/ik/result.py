@@ -1,0 +1,104 @@
+"""Value objects of IK: what to solve for, how hard to try, and what came out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from robokin.errors import TargetError
+
+
+class Solver(str, Enum):
+    """Numerical method: damped least squares with error-scaled damping (Sugihara's Levenberg–Marquardt),
+    or the lecture's Newton step with the Moore–Penrose pseudo-inverse (minimal-norm step)."""
+
+    LM = "lm"
+    NEWTON = "newton"
+
+
+@dataclass(frozen=True)
+class IKOptions:
+    """How hard a solve tries. Tolerances in m and rad; every bound is checked in the constructor.
+
+    ``max_iterations`` bounds one search (from one seed); ``max_searches`` bounds the restarts (the first
+    search starts at ``q0``, the others at random joint vectors from a generator seeded with ``seed``, so
+    the same call gives the same answer); ``timeout_s`` bounds the wall time of one solve.
+    ``damping`` is the constant part of the LM damping (Sugihara's w̄_N), added to the squared error.
+    """
+
+    tol_m: float = 1e-6
+    tol_rad: float = 1e-6
+    max_iterations: int = 60
+    max_searches: int = 100
+    timeout_s: float = 1.0
+    damping: float = 1e-4
+    patience: int = 8
+    solver: Solver = Solver.LM
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("tol_m", "tol_rad", "timeout_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"IKOptions.{name} must be > 0, got {getattr(self, name)!r}")
+        if not self.damping >= 0:
+            raise ValueError(f"IKOptions.damping must be >= 0, got {self.damping!r}")
+        for name in ("max_iterations", "max_searches", "patience"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"IKOptions.{name} must be >= 1, got {getattr(self, name)!r}")
+        if not isinstance(self.solver, Solver):
+            try:
+                object.__setattr__(self, "solver", Solver(self.solver))
+            except ValueError:
+                raise ValueError(f"IKOptions.solver must be one of: {', '.join(s.value for s in Solver)}; "
+                                 f"got {self.solver!r}") from None
+
+
+@dataclass(frozen=True)
+class Target:
+    """Where the tool should be: a point (position-only) or a full pose. World frame, metres."""
+
+    position_m: np.ndarray
+    rotation: np.ndarray | None = None
+
+    @property
+    def position_only(self) -> bool:
+        return self.rotation is None
+
+    @staticmethod
+    def from_array(target: np.ndarray) -> Target:
+        """A (3,) point or a (4, 4) homogeneous pose → :class:`Target`; anything else is a TargetError."""
+        arr = np.asarray(target, dtype=float)
+        if arr.shape == (3,):
+            if not np.all(np.isfinite(arr)):
+                raise TargetError(f"target position must be finite, got {arr.tolist()}")
+            return Target(arr.copy())
+        if arr.shape == (4, 4):
+            if not np.all(np.isfinite(arr)):
+                raise TargetError("target pose must be finite")
+            R = arr[:3, :3]
+            if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+                raise TargetError("target pose's rotation part is not a rotation matrix")
+            return Target(arr[:3, 3].copy(), R.copy())
+        raise TargetError(f"target must be a point (3,) or a pose (4, 4), got shape {arr.shape}")
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """The outcome of one solve. ``q`` in rad / m (the best found, even when ``success`` is False).
+
+    ``position_error`` is in m; ``orientation_error`` in rad (``None`` for a position-only target);
+    ``iterations`` counts every iteration of every search; ``solutions`` holds every distinct solution
+    found, nearest to ``q0`` first; ``reason`` says in words why it stopped.
+    """
+
+    q: np.ndarray
+    success: bool
+    position_error: float
+    orientation_error: float | None
+    iterations: int
+    reason: str
+    searches: int = 0
+    method: str = "lm"
+    solutions: tuple[np.ndarray, ...] = field(default_factory=tuple)
