@@ -33,7 +33,7 @@ class IKOptions:
     max_iterations: int = 60
     max_searches: int = 100
     timeout_s: float = 1.0
-    damping: float = 1e-4
+    damping: float = 1e-6
     patience: int = 8
     solver: Solver = Solver.LM
     seed: int = 0
