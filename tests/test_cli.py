@@ -103,7 +103,7 @@ def test_bad_input_one_line_error(capsys, argv, code, needle):
 
 
 def test_unreachable_json_reports_failure(capsys):
-    code, out, err = cli(capsys, "ik", OMX, "2000", "0", "0", "--json")
+    code, out, _err = cli(capsys, "ik", OMX, "2000", "0", "0", "--json")
     data = json.loads(out)
     assert code == 1 and data["success"] is False and "unreachable" in data["reason"]
 

@@ -7,10 +7,9 @@ import math
 import numpy as np
 import pytest
 
+import robokin
 from robokin.ik.numeric import newton_step
 from tests.conftest import CONFIGS, arm_from_yaml
-
-import robokin
 
 SQ3 = math.sqrt(3.0)
 

@@ -146,7 +146,7 @@ def markdown(rows: list[dict]) -> str:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=1000, help="targets per arm and task (default 1000)")
-    ap.add_argument("--arms", nargs="+", default=ARMS, choices=ARMS + ["widowx_250_6dof", "scara_cobra600"])
+    ap.add_argument("--arms", nargs="+", default=ARMS, choices=[*ARMS, "widowx_250_6dof", "scara_cobra600"])
     ap.add_argument("--seed", type=int, default=2026, help="seed of the random joint vectors (default 2026)")
     ap.add_argument("--no-rtb", action="store_true", help="skip roboticstoolbox even when installed")
     ap.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
