@@ -18,10 +18,10 @@ joints:
     servo: {id: 11, model: XM430-W350}
   - name: shoulder
     type: revolute
-    a: 130.231           # hypot(24, 128): joint 2 -> joint 3
+    a: 130.230565        # hypot(24, 128): joint 2 -> joint 3
     alpha: 0
     d: 0
-    theta: -79.380       # -atan2(128, 24): the upper arm leans 10.6 deg forward of vertical
+    theta: -79.380345    # -atan2(128, 24): the upper arm leans 10.6 deg forward of vertical
     limits: [-102.6, 90]
     servo: {id: 12, model: XM430-W350}
   - name: elbow
@@ -29,7 +29,7 @@ joints:
     a: 124
     alpha: 0
     d: 0
-    theta: 79.380        # brings the forearm back to horizontal at zero
+    theta: 79.380345     # brings the forearm back to horizontal at zero
     limits: [-54, 79.2]
     servo: {id: 13, model: XM430-W350}
   - name: wrist

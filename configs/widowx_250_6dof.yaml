@@ -11,9 +11,9 @@ convention: standard
 joints:
   - {name: waist, type: revolute, a: 0, alpha: -90, d: 110.25, theta: 0, limits: [-180, 180],
      servo: {id: 1, model: XM430-W350}}
-  - {name: shoulder, type: revolute, a: 254.904, alpha: 0, d: 0, theta: -78.741, limits: [-108, 114],
+  - {name: shoulder, type: revolute, a: 254.902065, alpha: 0, d: 0, theta: -78.745170, limits: [-108, 114],
      servo: {id: 2, model: XM430-W350}}       # a = hypot(49.75, 250); theta = -atan2(250, 49.75)
-  - {name: elbow, type: revolute, a: 0, alpha: -90, d: 0, theta: -11.259, limits: [-92, 123],
+  - {name: elbow, type: revolute, a: 0, alpha: -90, d: 0, theta: -11.254830, limits: [-92, 123],
      servo: {id: 4, model: XM430-W350}}       # x3 points up at zero; z3 along the forearm
   - {name: forearm_roll, type: revolute, a: 0, alpha: 90, d: 250, theta: 0, limits: [-180, 180],
      servo: {id: 6, model: XM430-W350}}

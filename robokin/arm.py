@@ -186,13 +186,17 @@ class Arm:
         out = search(self.chain, tgt, q_seed, opts, want_all=all_solutions)
         sols = self._nearest_first([q for q, _, _ in out.solutions], q_seed)
         if sols:
-            q = sols[0]
+            # wrapping by 2π moves no link, so the errors of the first converged vector stand for all
+            q, pos, ang = sols[0], out.solutions[0][1], out.solutions[0][2]
             success, reason = True, "converged"
         else:
             q = out.best_q if out.best_q is not None else q_seed
+            pos, ang = out.best_pos, out.best_angle
             success, reason = False, out.reason
-        pos, ang = self._errors(q, tgt)
-        return IKResult(q=q, success=success, position_error=pos, orientation_error=ang,
+        if out.best_q is None or (sols and len(out.solutions) > 1):
+            pos, ang = self._errors(q, tgt)
+        return IKResult(q=q, success=success, position_error=pos,
+                        orientation_error=None if tgt.position_only else ang,
                         iterations=out.iterations, reason=reason, searches=out.searches,
                         method=opts.solver.value, solutions=tuple(sols))
 

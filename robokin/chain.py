@@ -63,41 +63,63 @@ class Chain:
         Tt = self.T_flange_tool
         self._tool_p = tuple(float(v) for v in Tt[:3, 3])
         self._tool_R = tuple(tuple(float(v) for v in row) for row in Tt[:3, :3])
+        self._ops = self._compile_ops()
+        self._rev_list = [bool(r) for r in self.revolute]
 
     # ------------------------------------------------------------------ scalar kernel
+    def _compile_ops(self) -> list[tuple]:
+        """The chain as a flat list of column operations for :meth:`scalar_state`.
+
+        ``("J", revolute, theta0, d0)`` right-multiplies by ``Rz(theta)·Tz(d)``; ``("X", a, kind, ca, sa)`` by
+        ``Tx(a)·Rx(alpha)``, with ``kind`` 0 when alpha = 0 (no column mixing), 1 when cos(alpha) = 0 and 2
+        otherwise. X operations that are the identity are left out.
+        """
+        ops: list[tuple] = []
+        for rev, th0, d0, a, ca, sa in self._links:
+            kind = 0 if abs(sa) < 1e-15 and ca > 0 else (1 if abs(ca) < 1e-15 else 2)
+            x_op = None if (a == 0.0 and kind == 0) else ("X", a, kind, ca, sa)
+            if self.modified and x_op:
+                ops.append(x_op)
+            ops.append(("J", rev, th0, d0))
+            if not self.modified and x_op:
+                ops.append(x_op)
+        return ops
+
     def scalar_state(self, q: list[float] | tuple[float, ...]) -> ScalarState:
         """FK of one joint vector ``q`` (rad / m) in plain floats, with axes and origins for the Jacobian."""
         (x0, x1, x2), (y0, y1, y2), (z0, z1, z2), (p0, p1, p2) = self._base
-        modified = self.modified
         cos, sin = math.cos, math.sin
         axes: list[Vec3] = []
         origins: list[Vec3] = []
-        for (rev, th0, d0, a, ca, sa), qj in zip(self._links, q):
-            if modified:  # T·X : y' = ca y + sa z ; z' = ca z − sa y ; p' = p + a x
+        j = 0
+        for op in self._ops:
+            if op[0] == "J":  # T·J : x' = c x + s y ; y' = c y − s x ; p' = p + d z
+                axes.append((z0, z1, z2))
+                origins.append((p0, p1, p2))
+                if op[1]:
+                    th, d = op[2] + q[j], op[3]
+                else:
+                    th, d = op[2], op[3] + q[j]
+                j += 1
+                if d:
+                    p0 += d * z0
+                    p1 += d * z1
+                    p2 += d * z2
+                c, s = cos(th), sin(th)
+                x0, y0 = c * x0 + s * y0, c * y0 - s * x0
+                x1, y1 = c * x1 + s * y1, c * y1 - s * x1
+                x2, y2 = c * x2 + s * y2, c * y2 - s * x2
+                continue
+            _, a, kind, ca, sa = op  # T·X : p' = p + a x ; y' = ca y + sa z ; z' = ca z − sa y
+            if a:
                 p0 += a * x0
                 p1 += a * x1
                 p2 += a * x2
-                y0, z0 = ca * y0 + sa * z0, ca * z0 - sa * y0
-                y1, z1 = ca * y1 + sa * z1, ca * z1 - sa * y1
-                y2, z2 = ca * y2 + sa * z2, ca * z2 - sa * y2
-            axes.append((z0, z1, z2))
-            origins.append((p0, p1, p2))
-            if rev:
-                th, d = th0 + qj, d0
-            else:
-                th, d = th0, d0 + qj
-            c, s = cos(th), sin(th)
-            # T·J : x' = c x + s y ; y' = c y − s x ; p' = p + d z
-            p0 += d * z0
-            p1 += d * z1
-            p2 += d * z2
-            x0, y0 = c * x0 + s * y0, c * y0 - s * x0
-            x1, y1 = c * x1 + s * y1, c * y1 - s * x1
-            x2, y2 = c * x2 + s * y2, c * y2 - s * x2
-            if not modified:
-                p0 += a * x0
-                p1 += a * x1
-                p2 += a * x2
+            if kind == 1:
+                y0, z0 = sa * z0, -sa * y0
+                y1, z1 = sa * z1, -sa * y1
+                y2, z2 = sa * z2, -sa * y2
+            elif kind == 2:
                 y0, z0 = ca * y0 + sa * z0, ca * z0 - sa * y0
                 y1, z1 = ca * y1 + sa * z1, ca * z1 - sa * y1
                 y2, z2 = ca * y2 + sa * z2, ca * z2 - sa * y2
@@ -117,7 +139,7 @@ class Chain:
         p0, p1, p2 = st.p
         rows: list[list[float]] = [[], [], []] if position_only else [[], [], [], [], [], []]
         r0, r1, r2 = rows[0], rows[1], rows[2]
-        for rev, (z0, z1, z2), (o0, o1, o2) in zip(self.revolute, st.axes, st.origins):
+        for rev, (z0, z1, z2), (o0, o1, o2) in zip(self._rev_list, st.axes, st.origins):
             if rev:
                 d0, d1, d2 = p0 - o0, p1 - o1, p2 - o2
                 r0.append(z1 * d2 - z2 * d1)

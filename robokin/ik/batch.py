@@ -30,81 +30,89 @@ def batch_error(T: np.ndarray, P_t: np.ndarray, R_t: np.ndarray | None
     return np.concatenate([ep, v], axis=1), pos, ang
 
 
-def solve_batch(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray, opts: IKOptions,
-                rng: np.random.Generator, *, timeout_s: float | None = None
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Solve N targets (positions ``P_t`` (N, 3), rotations ``R_t`` (N, 3, 3) or None) from seeds ``Q0``.
-
-    Returns ``(Q, success, position_error_m, orientation_error_rad, iterations, searches)``, each per
-    target; ``Q`` is the converged vector, or the best attempt where ``success`` is False.
-    """
+def _search_rows(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray, opts: IKOptions,
+                 deadline: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One search per row from ``Q0`` (no restarts): a row leaves the batch when it converges, stalls
+    for ``patience`` iterations or runs ``max_iterations``. Returns (Q, success, pos, ang, iterations)."""
     lower, upper = chain.lower, chain.upper
     N, n = Q0.shape
     Q = np.clip(Q0, lower, upper)
-    best_Q = Q.copy()
-    best_pos = np.full(N, np.inf)
-    best_ang = np.full(N, np.inf)
+    pos_out = np.full(N, np.inf)
+    ang_out = np.full(N, np.inf)
     success = np.zeros(N, dtype=bool)
     iterations = np.zeros(N, dtype=int)
-    searches = np.ones(N, dtype=int)
-    it_in_search = np.zeros(N, dtype=int)
     best_E = np.full(N, np.inf)
     best_it = np.zeros(N, dtype=int)
     active = np.arange(N)
     position_only = R_t is None
-    eye = np.eye(3 if position_only else 6)
+    eye_m = np.eye(3 if position_only else 6)
     eye_n = np.eye(n)
-    deadline = time.perf_counter() + (timeout_s if timeout_s is not None else opts.timeout_s * max(1, N))
     while active.size:
         q = Q[active]
         T, axes, origins, _ = chain.batch_state(q)
         e, pos, ang = batch_error(T, P_t[active], None if position_only else R_t[active])
-        better = (pos < best_pos[active]) | ((pos == best_pos[active]) & (ang < best_ang[active]))
-        if np.any(better):
-            idx = active[better]
-            best_Q[idx], best_pos[idx], best_ang[idx] = q[better], pos[better], ang[better]
+        pos_out[active], ang_out[active] = pos, ang
         conv = (pos < opts.tol_m) & (ang < opts.tol_rad)
+        success[active[conv]] = True
         E = 0.5 * np.einsum("bi,bi->b", e, e)
         improved = best_E[active] * 0.99 > E
         best_E[active[improved]] = E[improved]
-        best_it[active[improved]] = it_in_search[active[improved]]
-        stalled = ~improved & ((it_in_search[active] - best_it[active] >= opts.patience)
-                               | (it_in_search[active] >= opts.max_iterations))
-        if np.any(conv):
-            success[active[conv]] = True
-        restart = stalled & ~conv
-        exhausted = np.zeros(active.size, dtype=bool)
-        if np.any(restart):
-            where = np.flatnonzero(restart)
-            can = searches[active[where]] < opts.max_searches
-            exhausted[where[~can]] = True
-            re = active[where[can]]
-            Q[re] = lower + rng.random((re.size, n)) * (upper - lower)
-            searches[re] += 1
-            it_in_search[re] = 0
-            best_E[re] = np.inf
-            best_it[re] = 0
-        keep = ~conv & ~exhausted
-        step = keep & ~restart
-        if time.perf_counter() > deadline:
+        best_it[active[improved]] = iterations[active[improved]]
+        stalled = ~improved & ((iterations[active] - best_it[active] >= opts.patience)
+                               | (iterations[active] >= opts.max_iterations))
+        step = ~conv & ~stalled
+        if not np.any(step) or time.perf_counter() > deadline:
             break
-        if np.any(step):
-            sel = np.flatnonzero(step)
-            Js = chain.batch_jacobian(T[sel], axes[sel], origins[sel], position_only)
-            es = e[sel]
-            lam = (E[sel] + opts.damping)[:, None, None]
-            if n > Js.shape[1]:
-                A = Js @ np.swapaxes(Js, 1, 2) + lam * eye
-                y = np.linalg.solve(A, es[:, :, None])
-                dq = (np.swapaxes(Js, 1, 2) @ y)[:, :, 0]
+        sel = np.flatnonzero(step)
+        Js = chain.batch_jacobian(T[sel], axes[sel], origins[sel], position_only)
+        es = e[sel]
+        lam = (opts.error_damping * E[sel] + opts.damping)[:, None, None]
+        Jt = np.swapaxes(Js, 1, 2)
+        if n > Js.shape[1]:
+            dq = (Jt @ np.linalg.solve(Js @ Jt + lam * eye_m, es[:, :, None]))[:, :, 0]
+        else:
+            dq = np.linalg.solve(Jt @ Js + lam * eye_n, Jt @ es[:, :, None])[:, :, 0]
+        active = active[sel]
+        Q[active] = np.clip(Q[active] + dq, lower, upper)
+        iterations[active] += 1
+    return Q, success, pos_out, ang_out, iterations
+
+
+def solve_batch(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray, opts: IKOptions,
+                rng: np.random.Generator, *, timeout_s: float | None = None, restarts_per_round: int = 8
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Solve N targets (positions ``P_t`` (N, 3), rotations ``R_t`` (N, 3, 3) or None) from seeds ``Q0``.
+
+    The first search of every target starts at its seed; each target still unsolved then gets
+    ``restarts_per_round`` random seeds at once, searched side by side, round after round, until
+    ``max_searches`` or the time limit. Of a target's converged rows the one nearest its seed wins.
+    Returns ``(Q, success, position_error_m, orientation_error_rad, iterations, searches)`` per target;
+    ``Q`` is the best attempt where ``success`` is False.
+    """
+    lower, upper = chain.lower, chain.upper
+    N, n = Q0.shape
+    deadline = time.perf_counter() + (timeout_s if timeout_s is not None else opts.timeout_s * max(1, N))
+    Q, success, pos, ang, iterations = _search_rows(chain, P_t, R_t, Q0, opts, deadline)
+    searches = np.ones(N, dtype=int)
+    k = max(1, restarts_per_round)
+    while time.perf_counter() < deadline:
+        todo = np.flatnonzero(~success & (searches < opts.max_searches))
+        if not todo.size:
+            break
+        rows = np.repeat(todo, k)
+        seeds = lower + rng.random((rows.size, n)) * (upper - lower)
+        Qr, ok, pr, ar, itr = _search_rows(chain, P_t[rows], None if R_t is None else R_t[rows], seeds, opts,
+                                           deadline)
+        np.add.at(iterations, rows, itr)
+        searches[todo] += k
+        dist = np.where(ok, np.linalg.norm(Qr - Q0[rows], axis=1), np.inf)
+        for t_i, block in zip(todo, range(0, rows.size, k)):
+            b = slice(block, block + k)
+            if ok[b].any():
+                best = block + int(np.argmin(dist[b]))
+                Q[t_i], success[t_i], pos[t_i], ang[t_i] = Qr[best], True, pr[best], ar[best]
             else:
-                Jt = np.swapaxes(Js, 1, 2)
-                A = Jt @ Js + lam * eye_n
-                dq = np.linalg.solve(A, (Jt @ es[:, :, None]))[:, :, 0]
-            idx = active[sel]
-            Q[idx] = np.clip(Q[idx] + dq, lower, upper)
-            iterations[idx] += 1
-            it_in_search[idx] += 1
-        active = active[keep]
-    Q_out = np.where(success[:, None], Q, best_Q)
-    return Q_out, success, best_pos, best_ang, iterations, searches
+                best = block + int(np.argmin(pr[b] + ar[b]))
+                if pr[best] + ar[best] < pos[t_i] + ang[t_i]:
+                    Q[t_i], pos[t_i], ang[t_i] = Qr[best], pr[best], ar[best]
+    return Q, success, pos, ang, iterations, searches

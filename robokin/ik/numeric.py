@@ -104,7 +104,7 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
     R_t = None if target.rotation is None else tuple(tuple(float(v) for v in target.rotation[:, k])
                                                      for k in range(3))
     position_only = R_t is None
-    tol_m, tol_rad, w_bar = opts.tol_m, opts.tol_rad, opts.damping
+    tol_m, tol_rad, w_bar, k_e = opts.tol_m, opts.tol_rad, opts.damping, opts.error_damping
     newton = opts.solver is Solver.NEWTON
     out = SearchOutcome()
     deadline = time.perf_counter() + opts.timeout_s
@@ -130,7 +130,7 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
                 break
             out.iterations += 1
             J = chain.scalar_jacobian(st, position_only)
-            dq = newton_step(J, e) if newton else lm_step(J, e, E + w_bar)
+            dq = newton_step(J, e) if newton else lm_step(J, e, k_e * E + w_bar)
             if dq is None:
                 break
             q = [min(max(q[i] + dq[i], lower[i]), upper[i]) for i in range(n)]

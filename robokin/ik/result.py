@@ -9,6 +9,8 @@ import numpy as np
 
 from robokin.errors import TargetError
 
+_EYE3 = np.eye(3)
+
 
 class Solver(str, Enum):
     """Numerical method: damped least squares with error-scaled damping (Sugihara's Levenberg–Marquardt),
@@ -25,7 +27,8 @@ class IKOptions:
     ``max_iterations`` bounds one search (from one seed); ``max_searches`` bounds the restarts (the first
     search starts at ``q0``, the others at random joint vectors from a generator seeded with ``seed``, so
     the same call gives the same answer); ``timeout_s`` bounds the wall time of one solve.
-    ``damping`` is the constant part of the LM damping (Sugihara's w̄_N), added to the squared error.
+    The LM damping is ``λ = error_damping · ½‖e‖² + damping`` (Sugihara: ``error_damping = 1`` and a small
+    constant ``damping`` = w̄_N).
     """
 
     tol_m: float = 1e-6
@@ -33,7 +36,8 @@ class IKOptions:
     max_iterations: int = 60
     max_searches: int = 100
     timeout_s: float = 1.0
-    damping: float = 1e-6
+    damping: float = 1e-9
+    error_damping: float = 0.1
     patience: int = 8
     solver: Solver = Solver.LM
     seed: int = 0
@@ -42,8 +46,9 @@ class IKOptions:
         for name in ("tol_m", "tol_rad", "timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"IKOptions.{name} must be > 0, got {getattr(self, name)!r}")
-        if not self.damping >= 0:
-            raise ValueError(f"IKOptions.damping must be >= 0, got {self.damping!r}")
+        for name in ("damping", "error_damping"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"IKOptions.{name} must be >= 0, got {getattr(self, name)!r}")
         for name in ("max_iterations", "max_searches", "patience"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"IKOptions.{name} must be >= 1, got {getattr(self, name)!r}")
@@ -78,7 +83,7 @@ class Target:
             if not np.all(np.isfinite(arr)):
                 raise TargetError("target pose must be finite")
             R = arr[:3, :3]
-            if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            if float(np.abs(R @ R.T - _EYE3).max()) > 1e-6 or float(np.dot(np.cross(R[0], R[1]), R[2])) < 0:
                 raise TargetError("target pose's rotation part is not a rotation matrix")
             return Target(arr[:3, 3].copy(), R.copy())
         raise TargetError(f"target must be a point (3,) or a pose (4, 4), got shape {arr.shape}")
