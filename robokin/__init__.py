@@ -5,7 +5,7 @@ The kinematics here is pure SI (m, rad); it never sees servo ticks or ports (tho
 
 from robokin.arm import Arm, BatchIKResult, load_arm
 from robokin.config import load_arm_spec, parse_arm_text
-from robokin.errors import ConfigError, JointValueError, RobokinError, TargetError, UnreachableError
+from robokin.errors import ConfigError, JointValueError, RobokinError, TargetError
 from robokin.ik.result import IKOptions, IKResult, Solver
 from robokin.spec import ArmSpec, BusSpec, Convention, JointSpec, JointType, ServoSpec
 from robokin.transforms import pose_from_xyz_rpy, rpy_from_rotation
@@ -15,6 +15,6 @@ __version__ = "0.1.0"
 __all__ = [
     "Arm", "ArmSpec", "BatchIKResult", "BusSpec", "ConfigError", "Convention", "IKOptions", "IKResult",
     "JointSpec", "JointType", "JointValueError", "RobokinError", "ServoSpec", "Solver", "TargetError",
-    "UnreachableError", "load_arm", "load_arm_spec", "parse_arm_text", "pose_from_xyz_rpy",
+    "load_arm", "load_arm_spec", "parse_arm_text", "pose_from_xyz_rpy",
     "rpy_from_rotation",
 ]

@@ -34,7 +34,3 @@ class JointValueError(RobokinError):
 
 class TargetError(RobokinError):
     """A target that is malformed (wrong shape, not finite)."""
-
-
-class UnreachableError(RobokinError):
-    """A target that is provably outside the arm's workspace (raised before any search)."""

@@ -100,6 +100,7 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
     is spent); return every converged vector (m-error, rad-error) and the best attempt."""
     rng = rng if rng is not None else np.random.default_rng(opts.seed)
     lower, upper = chain.lower.tolist(), chain.upper.tolist()
+    lower_a, span_a = chain.lower, chain.upper - chain.lower
     p_t = tuple(float(v) for v in target.position_m)
     R_t = None if target.rotation is None else tuple(tuple(float(v) for v in target.rotation[:, k])
                                                      for k in range(3))
@@ -139,7 +140,7 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
         if time.perf_counter() > deadline:
             timed_out = True
             break
-        seed = (lower + rng.random(n) * (np.array(upper) - lower)).tolist()
+        seed = (lower_a + rng.random(n) * span_a).tolist()
     if out.solutions:
         out.reason = "converged"
     elif timed_out:
