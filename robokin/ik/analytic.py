@@ -110,18 +110,17 @@ def fit_to_limits(q: np.ndarray, revolute: np.ndarray, lower: np.ndarray, upper:
                   q_near: np.ndarray) -> np.ndarray | None:
     """The joint vector equal to ``q`` modulo 2π on revolute joints that lies inside the limits and is
     nearest ``q_near``; None when no such vector exists."""
-    out = np.array(q, dtype=float)
     two_pi = 2 * math.pi
-    for i in range(len(out)):
-        if not revolute[i]:
-            if not lower[i] - 1e-12 <= out[i] <= upper[i] + 1e-12:
+    out = []
+    for v, rev, lo, hi, near in zip(np.asarray(q, dtype=float).tolist(), revolute.tolist(), lower.tolist(),
+                                    upper.tolist(), np.asarray(q_near, dtype=float).tolist()):
+        if rev:
+            k_lo = math.ceil((lo - v) / two_pi - 1e-12)
+            k_hi = math.floor((hi - v) / two_pi + 1e-12)
+            if k_lo > k_hi:
                 return None
-            continue
-        k_lo = math.ceil((lower[i] - out[i]) / two_pi - 1e-12)
-        k_hi = math.floor((upper[i] - out[i]) / two_pi + 1e-12)
-        if k_lo > k_hi:
+            v += min(max(round((near - v) / two_pi), k_lo), k_hi) * two_pi
+        elif not lo - 1e-12 <= v <= hi + 1e-12:
             return None
-        k_best = round((q_near[i] - out[i]) / two_pi)
-        k = min(max(k_best, k_lo), k_hi)
-        out[i] = min(max(out[i] + k * two_pi, lower[i]), upper[i])
-    return out
+        out.append(min(max(v, lo), hi))
+    return np.array(out)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import time
+from operator import mul
 
 import numpy as np
 
@@ -57,11 +58,38 @@ def pose_error(st: ScalarState, p_t: tuple[float, float, float],
     return [e0, e1, e2, w0 * k, w1 * k, w2 * k], pos, angle
 
 
+def _lm_step_3(J: list[list[float]], e: list[float], lam: float) -> list[float] | None:
+    """``Jᵀ(JJᵀ + λI)⁻¹e`` for three task rows, in plain floats (a 3×3 solve by cofactors)."""
+    r0, r1, r2 = J
+    a00 = sum(map(mul, r0, r0)) + lam
+    a11 = sum(map(mul, r1, r1)) + lam
+    a22 = sum(map(mul, r2, r2)) + lam
+    a01 = sum(map(mul, r0, r1))
+    a02 = sum(map(mul, r0, r2))
+    a12 = sum(map(mul, r1, r2))
+    c00 = a11 * a22 - a12 * a12
+    c01 = a02 * a12 - a01 * a22
+    c02 = a01 * a12 - a02 * a11
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    if not det > 0.0:
+        return None
+    c11 = a00 * a22 - a02 * a02
+    c12 = a01 * a02 - a00 * a12
+    c22 = a00 * a11 - a01 * a01
+    e0, e1, e2 = e
+    y0 = (c00 * e0 + c01 * e1 + c02 * e2) / det
+    y1 = (c01 * e0 + c11 * e1 + c12 * e2) / det
+    y2 = (c02 * e0 + c12 * e1 + c22 * e2) / det
+    return [u * y0 + v * y1 + w * y2 for u, v, w in zip(r0, r1, r2)]
+
+
 def lm_step(J: list[list[float]], e: list[float], lam: float) -> list[float] | None:
     """Damped least-squares step ``Jᵀ(JJᵀ + λI)⁻¹e``, or the equal n×n form ``(JᵀJ + λI)⁻¹Jᵀe`` when
     n ≤ m (the smaller system is solved). None if the system is singular."""
+    m, n = len(J), len(J[0])
+    if m == 3 and n >= 3:  # position-only: a 3×3 system is cheaper in floats than one numpy call
+        return _lm_step_3(J, e, lam)
     Ja = np.array(J)
-    m, n = Ja.shape
     try:
         if n > m:
             A = Ja @ Ja.T
@@ -98,7 +126,6 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
            rng: np.random.Generator | None = None) -> SearchOutcome:
     """Run searches from ``q0`` then random seeds until one converges (or, ``want_all``, until the budget
     is spent); return every converged vector (m-error, rad-error) and the best attempt."""
-    rng = rng if rng is not None else np.random.default_rng(opts.seed)
     lower, upper = chain.lower.tolist(), chain.upper.tolist()
     lower_a, span_a = chain.lower, chain.upper - chain.lower
     p_t = tuple(float(v) for v in target.position_m)
@@ -140,6 +167,8 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
         if time.perf_counter() > deadline:
             timed_out = True
             break
+        if rng is None:  # made only when a restart is needed: creating a Generator costs ~7 µs
+            rng = np.random.default_rng(opts.seed)
         seed = (lower_a + rng.random(n) * span_a).tolist()
     if out.solutions:
         out.reason = "converged"

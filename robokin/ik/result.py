@@ -83,7 +83,9 @@ class Target:
             if not np.all(np.isfinite(arr)):
                 raise TargetError("target pose must be finite")
             R = arr[:3, :3]
-            if float(np.abs(R @ R.T - _EYE3).max()) > 1e-6 or float(np.dot(np.cross(R[0], R[1]), R[2])) < 0:
+            (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+            det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+            if float(np.abs(R @ R.T - _EYE3).max()) > 1e-6 or det < 0:
                 raise TargetError("target pose's rotation part is not a rotation matrix")
             return Target(arr[:3, 3].copy(), R.copy())
         raise TargetError(f"target must be a point (3,) or a pose (4, 4), got shape {arr.shape}")
