@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -17,7 +18,7 @@ import numpy as np
 from robokin.chain import Chain
 from robokin.config import load_arm_spec
 from robokin.errors import JointValueError, TargetError
-from robokin.ik.analytic import Planar2R, fit_to_limits
+from robokin.ik.analytic import ClosedForm, Planar2R, WaistPlanar, fit_to_limits
 from robokin.ik.batch import solve_batch
 from robokin.ik.numeric import search
 from robokin.ik.result import IKOptions, IKResult, Target
@@ -44,6 +45,7 @@ class Arm:
         self.spec = spec
         self.chain = Chain(spec)
         self.planar2r = Planar2R.detect(self.chain)
+        self.waist_planar = WaistPlanar.detect(self.chain)
         self._reach_centre, self._reach = self.chain.reach_bound()
 
     # ------------------------------------------------------------------ description
@@ -181,8 +183,9 @@ class Arm:
             return IKResult(q=q_seed.copy(), success=False, position_error=float("nan"),
                             orientation_error=None if tgt.position_only else float("nan"),
                             iterations=0, reason=why, searches=0, method="reach bound")
-        if self.planar2r is not None and tgt.position_only:
-            return self._ik_planar2r(tgt, q_seed)
+        closed = self._ik_closed_form(tgt, q_seed, opts)
+        if closed is not None:
+            return closed
         out = search(self.chain, tgt, q_seed, opts, want_all=all_solutions)
         sols = self._nearest_first([q for q, _, _ in out.solutions], q_seed)
         if sols:
@@ -201,12 +204,22 @@ class Arm:
                         method=opts.solver.value, solutions=tuple(sols))
 
     def _errors(self, q: np.ndarray, tgt: Target) -> tuple[float, float | None]:
-        T = self.fk(q)
-        pos = float(np.linalg.norm(T[:3, 3] - tgt.position_m))
+        """Position error (m) and, for a pose, rotation angle (rad) of the tool at ``q``."""
+        st = self.chain.scalar_state(np.asarray(q, dtype=float).tolist())
+        pos = math.dist(st.p, tgt.position_m.tolist())
         if tgt.rotation is None:
             return pos, None
-        c = (np.trace(tgt.rotation.T @ T[:3, :3]) - 1.0) * 0.5
-        return pos, float(np.arccos(np.clip(c, -1.0, 1.0)))
+        R = np.array([st.x, st.y, st.z]).T
+        c = (float(np.einsum("ij,ij->", tgt.rotation, R)) - 1.0) * 0.5
+        return pos, math.acos(min(1.0, max(-1.0, c)))
+
+    def closed_form_name(self) -> str | None:
+        """Which closed form this arm's geometry admits (None: numerical IK only)."""
+        if self.planar2r is not None:
+            return "planar two-link (points)"
+        if self.waist_planar is not None:
+            return "waist + planar three-link (poses)"
+        return None
 
     def _nearest_first(self, qs: list[np.ndarray], q_near: np.ndarray, tol: float = 1e-4
                        ) -> list[np.ndarray]:
@@ -220,18 +233,38 @@ class Arm:
         fitted.sort(key=lambda f: float(np.linalg.norm(f - q_near)))
         return fitted
 
-    def _ik_planar2r(self, tgt: Target, q_seed: np.ndarray) -> IKResult:
-        assert self.planar2r is not None
-        cf = self.planar2r.solve(tgt.position_m)
-        sols = self._nearest_first(list(cf.solutions), q_seed)
+    def _ik_closed_form(self, tgt: Target, q_seed: np.ndarray, opts: IKOptions) -> IKResult | None:
+        """The closed-form answer where one applies; None to go on numerically.
+
+        Every branch is checked by FK and fitted into the limits (mod 2π) before it counts. A planar
+        two-link arm has nothing else to try, so its failure is final; for the waist + planar arm a pose
+        with no valid branch falls through to the numerical search.
+        """
+        cf: ClosedForm
+        if self.planar2r is not None and tgt.position_only:
+            cf, final = self.planar2r.solve(tgt.position_m), True
+        elif self.waist_planar is not None and not tgt.position_only:
+            assert tgt.rotation is not None
+            cf, final = self.waist_planar.solve(tgt.position_m, tgt.rotation), False
+        else:
+            return None
+        good = []
+        for q in cf.solutions:
+            pos, ang = self._errors(q, tgt)
+            if pos < opts.tol_m and (ang is None or ang < opts.tol_rad):
+                good.append(q)
+        sols = self._nearest_first(good, q_seed)
         if sols:
-            pos, _ = self._errors(sols[0], tgt)
-            return IKResult(q=sols[0], success=True, position_error=pos, orientation_error=None,
-                            iterations=0, reason="closed form (planar two-link)", searches=0,
-                            method="analytic", solutions=tuple(sols))
-        reason = cf.reason or "both elbow branches lie outside the joint limits"
-        return IKResult(q=q_seed.copy(), success=False, position_error=float("nan"), orientation_error=None,
-                        iterations=0, reason=reason, searches=0, method="analytic")
+            pos, ang = self._errors(sols[0], tgt)
+            return IKResult(q=sols[0], success=True, position_error=pos, orientation_error=ang, iterations=0,
+                            reason=f"closed form ({self.closed_form_name()})", searches=0, method="analytic",
+                            solutions=tuple(sols))
+        if not final:
+            return None
+        reason = cf.reason or "every closed-form branch lies outside the joint limits"
+        return IKResult(q=q_seed.copy(), success=False, position_error=float("nan"),
+                        orientation_error=None if tgt.position_only else float("nan"), iterations=0,
+                        reason=reason, searches=0, method="analytic")
 
     def ik_batch(self, targets: np.ndarray, q0: np.ndarray | list[float] | None = None, *,
                  options: IKOptions | None = None, **overrides: object) -> BatchIKResult:
@@ -266,11 +299,19 @@ class Arm:
         searches = np.zeros(N, dtype=int)
         dist = np.linalg.norm(P_t - self._reach_centre, axis=1)
         todo = np.flatnonzero(dist <= self._reach + opts.tol_m)
-        if self.planar2r is not None and R_t is None:
+        if self.closed_form_name() is not None:
+            opts_cf = opts
+            rest = []
             for i in todo:
-                r = self._ik_planar2r(Target(P_t[i]), Q0[i])
+                tgt = Target(P_t[i], None if R_t is None else R_t[i])
+                r = self._ik_closed_form(tgt, Q0[i], opts_cf)
+                if r is None:
+                    rest.append(i)
+                    continue
                 Q[i], success[i], pos[i] = r.q, r.success, r.position_error
-            return BatchIKResult(Q, success, pos, ang, iters, searches)
+                if ang is not None and r.orientation_error is not None:
+                    ang[i] = r.orientation_error
+            todo = np.array(rest, dtype=int)
         if todo.size:
             rng = np.random.default_rng(opts.seed)
             q_s, ok, p_e, a_e, it, se = solve_batch(

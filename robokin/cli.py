@@ -117,7 +117,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     u = Units(arm)
     spec = arm.spec
     centre = arm.reach_centre_m
-    closed = "planar two-link (both elbow branches)" if arm.planar2r is not None else "none (numerical)"
+    closed = arm.closed_form_name() or "none (numerical)"
     if args.json:
         _emit_json({
             "name": spec.name, "valid": True, "dof": arm.dof, "convention": spec.convention.value,

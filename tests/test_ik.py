@@ -182,3 +182,68 @@ joints:
     out = arm.ik_batch(np.array([[1.0, 1.0, 0.0], [3.0, 0.0, 0.0]]))
     assert out.success.tolist() == [True, False]
     np.testing.assert_allclose(arm.fk(out.q[0])[:3, 3], [1, 1, 0], atol=1e-12)
+
+
+WIDE_WAIST_PLANAR = """
+name: wide_omx
+units: {length: mm, angle: deg}
+convention: %s
+joints:
+  - {name: waist, type: revolute, a: 0, alpha: -90, d: 77, limits: [-180, 180]}
+  - {name: shoulder, type: revolute, a: 130, alpha: 0, theta: -79, limits: [-180, 180]}
+  - {name: elbow, type: revolute, a: 124, alpha: 0, theta: 79, limits: [-180, 180]}
+  - {name: wrist, type: revolute, a: 126, alpha: 0, limits: [-180, 180]}
+"""
+
+
+def test_waist_planar_closed_form_on_openmanipulator_x():
+    arm = robokin.load_arm(CONFIGS / "openmanipulator_x.yaml")
+    assert arm.closed_form_name() == "waist + planar three-link (poses)"
+    rng = np.random.default_rng(8)
+    for _ in range(30):
+        T = arm.fk(random_q(arm, rng))
+        res = arm.ik(T)
+        assert res.method == "analytic" and res.iterations == 0
+        check_reaches(arm, res, T, pose=True)
+
+
+def test_waist_planar_gives_every_branch():
+    arm = robokin.Arm(robokin.parse_arm_text(WIDE_WAIST_PLANAR % "standard"))
+    assert arm.waist_planar is not None
+    q = np.radians([20, 10, 30, -20])
+    T = arm.fk(q)
+    res = arm.ik(T, q0=q + 0.01)
+    # elbow up / down; reaching over the top would roll the tool by π, so it is no solution for a pose
+    assert res.method == "analytic" and len(res.solutions) == 2
+    np.testing.assert_allclose(res.q, q, atol=1e-9)
+    for s in res.solutions:
+        np.testing.assert_allclose(arm.fk(s), T, atol=1e-9)
+
+
+def test_waist_planar_pose_off_its_manifold_falls_back_and_fails():
+    arm = robokin.Arm(robokin.parse_arm_text(WIDE_WAIST_PLANAR % "standard"))
+    T = arm.fk(np.radians([20, 10, 30, -20]))
+    T_bad = T.copy()
+    T_bad[:3, :3] = T[:3, :3] @ robokin.pose_from_xyz_rpy(np.zeros(3), np.radians([30, 0, 0]))[:3, :3]
+    res = arm.ik(T_bad, max_searches=3)
+    assert not res.success and res.method == "lm"
+
+
+def test_waist_planar_detected_in_modified_convention_too():
+    spec = robokin.parse_arm_text("""
+name: m
+units: {length: m, angle: deg}
+convention: modified
+tool: {xyz: [0.1, 0, 0]}
+joints:
+  - {name: a, type: revolute, a: 0, alpha: 0, d: 0.1, limits: [-180, 180]}
+  - {name: b, type: revolute, a: 0, alpha: 90, limits: [-180, 180]}
+  - {name: c, type: revolute, a: 0.2, alpha: 0, limits: [-180, 180]}
+  - {name: d, type: revolute, a: 0.2, alpha: 0, limits: [-180, 180]}
+""")
+    arm = robokin.Arm(spec)
+    assert arm.waist_planar is not None
+    T = arm.fk(np.radians([-40, 30, -60, 45]))
+    res = arm.ik(T)
+    assert res.method == "analytic"
+    check_reaches(arm, res, T, pose=True)

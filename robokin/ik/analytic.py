@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robokin.chain import Chain
+from robokin.transforms import rotvec_from_matrix
 
 
 @dataclass(frozen=True)
@@ -87,15 +88,101 @@ class Planar2R:
         if r > outer + tol_m or r < inner - tol_m:
             return ClosedForm((), f"unreachable: the target is {r:.6g} m from the first joint's axis, "
                                   f"outside the workspace annulus [{inner:.6g}, {outer:.6g}] m")
-        cos_g = max(-1.0, min(1.0, (r * r - self.l1 ** 2 - self.l2 ** 2) / (2 * self.l1 * self.l2)))
-        g = math.acos(cos_g)
-        sols = []
-        for gamma in ((g, -g) if g > 1e-12 else (g,)):
-            q2 = self.s2 * (gamma - self.beta)
-            q1 = math.atan2(y, x) - self.phi0 - math.atan2(self.l2 * math.sin(gamma),
-                                                           self.l1 + self.l2 * math.cos(gamma))
-            sols.append(np.array([_wrap(q1), _wrap(q2)]))
+        sols = [np.array([_wrap(q1), _wrap(self.s2 * (gamma - self.beta))])
+                for q1, gamma in _two_link(x, y, self.l1, self.l2, self.phi0)]
         return ClosedForm(tuple(sols))
+
+
+def _two_link(x: float, y: float, l1: float, l2: float, phi0: float) -> list[tuple[float, float]]:
+    """The lecture's two-link solution for a reachable in-plane point (x, y): each elbow branch as
+    (rotation of link 1 from its zero direction ``phi0``, angle γ from link 1 to link 2)."""
+    r2 = x * x + y * y
+    cos_g = max(-1.0, min(1.0, (r2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)))
+    g = math.acos(cos_g)
+    out = []
+    for gamma in ((g, -g) if g > 1e-12 else (g,)):
+        q1 = math.atan2(y, x) - phi0 - math.atan2(l2 * math.sin(gamma), l1 + l2 * math.cos(gamma))
+        out.append((q1, gamma))
+    return out
+
+
+@dataclass(frozen=True)
+class WaistPlanar:
+    """A waist joint, then three revolute joints whose axes are parallel to each other and perpendicular
+    to the waist, moving the tool in a plane that contains the waist axis (OpenManipulator-X style).
+
+    Pose IK in closed form: the waist angle from the target's azimuth (facing it; turned by π and reaching
+    over is tried too, though it rolls the tool by π and so rarely fits a pose), the sum of the three pitch
+    angles from the target's orientation about the pitch axis, then the lecture's two-link formula for the
+    wrist point (elbow up and down).
+    """
+
+    chain: Chain
+    o1: np.ndarray
+    z1: np.ndarray
+    u0: np.ndarray
+    v0: np.ndarray
+
+    @staticmethod
+    def detect(chain: Chain) -> WaistPlanar | None:
+        """The closed form for ``chain`` when it has this geometry, else None."""
+        if chain.n != 4 or not bool(np.all(chain.revolute)):
+            return None
+        st = chain.scalar_state([0.0] * 4)
+        z = [np.array(a) for a in st.axes]
+        o1 = np.array(st.origins[0])
+        if abs(z[0] @ z[1]) > 1e-9:
+            return None
+        if any(np.linalg.norm(np.cross(z[1], z[i])) > 1e-9 for i in (2, 3)):
+            return None
+        if abs((np.array(st.p) - o1) @ z[1]) > 1e-9:  # the tool must move in the plane of the waist axis
+            return None
+        u0 = np.cross(z[1], z[0])
+        u0 /= np.linalg.norm(u0)
+        return WaistPlanar(chain=chain, o1=o1, z1=z[0], u0=u0, v0=np.cross(z[0], u0))
+
+    def solve(self, position_m: np.ndarray, R_target: np.ndarray) -> ClosedForm:
+        """Every exact solution for a pose (world frame, m); empty when the pose is off the arm's
+        four-dimensional set of reachable poses or beyond the two-link reach."""
+        d = np.asarray(position_m, dtype=float) - self.o1
+        h = d - (d @ self.z1) * self.z1
+        if np.linalg.norm(h) < 1e-9:
+            return ClosedForm((), "the target lies on the waist axis (no unique waist angle)")
+        phi = math.atan2(h @ self.v0, h @ self.u0)
+        sols = []
+        for q1 in (phi, phi + math.pi):
+            st = self.chain.scalar_state([q1, 0.0, 0.0, 0.0])
+            n2 = np.array(st.axes[1])
+            signs = [float(np.sign(np.array(st.axes[i]) @ n2)) for i in (2, 3)]
+            R_a = np.array([st.x, st.y, st.z]).T
+            v = rotvec_from_matrix(R_target @ R_a.T)
+            psi = float(v @ n2)
+            if np.linalg.norm(v - psi * n2) > 1e-6:
+                continue  # the orientation needs a rotation the pitch joints cannot make
+            ex = np.cross(n2, self.z1)
+            ex /= np.linalg.norm(ex)
+            ey = np.cross(n2, ex)
+            P2 = np.array(st.origins[1])
+
+            def c(P: np.ndarray, P2: np.ndarray = P2, ex: np.ndarray = ex, ey: np.ndarray = ey) -> np.ndarray:
+                return np.array([(P - P2) @ ex, (P - P2) @ ey])
+
+            u1 = c(np.array(st.origins[2]))
+            u2 = c(np.array(st.origins[3])) - u1
+            w0 = c(np.array(st.p)) - c(np.array(st.origins[3]))
+            cp, sp = math.cos(psi), math.sin(psi)
+            W = c(np.asarray(position_m, dtype=float)) - np.array([cp * w0[0] - sp * w0[1], sp * w0[0] + cp * w0[1]])
+            l1, l2 = float(np.linalg.norm(u1)), float(np.linalg.norm(u2))
+            r = float(np.linalg.norm(W))
+            if l1 < 1e-12 or l2 < 1e-12 or r > l1 + l2 + 1e-9 or r < abs(l1 - l2) - 1e-9:
+                continue
+            phi0 = math.atan2(u1[1], u1[0])
+            beta = math.atan2(u2[1], u2[0]) - phi0
+            for q2, gamma in _two_link(float(W[0]), float(W[1]), l1, l2, phi0):
+                q3 = signs[0] * (gamma - beta)
+                q4 = signs[1] * (psi - q2 - signs[0] * q3)
+                sols.append(np.array([_wrap(q1), _wrap(q2), _wrap(q3), _wrap(q4)]))
+        return ClosedForm(tuple(sols), "" if sols else "no closed-form branch reaches this pose")
 
 
 def _wrap(angle_rad: float) -> float:
