@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from robokin.chain import Chain
-from robokin.transforms import rotvec_from_matrix
 
 
 @dataclass(frozen=True)
@@ -114,14 +113,24 @@ class WaistPlanar:
     Pose IK in closed form: the waist angle from the target's azimuth (facing it; turned by π and reaching
     over is tried too, though it rolls the tool by π and so rarely fits a pose), the sum of the three pitch
     angles from the target's orientation about the pitch axis, then the lecture's two-link formula for the
-    wrist point (elbow up and down).
+    wrist point (elbow up and down). Everything but the waist angle is measured once, at zero joints, in
+    the arm's plane: turning the waist turns that plane rigidly about the waist axis.
     """
 
-    chain: Chain
-    o1: np.ndarray
-    z1: np.ndarray
-    u0: np.ndarray
-    v0: np.ndarray
+    o1: np.ndarray          # a point on the waist axis (m)
+    z1: np.ndarray          # waist axis
+    u0: np.ndarray          # horizontal direction of the arm's plane at zero waist angle
+    v0: np.ndarray          # z1 × u0
+    n2: np.ndarray          # pitch axis at zero waist angle (joint 2's axis)
+    P2: np.ndarray          # joint 2's axis point in the plane (m)
+    ex: np.ndarray          # in-plane basis, ex × ey = n2
+    ey: np.ndarray
+    R_tool0: np.ndarray     # tool rotation at zero joints
+    u1: tuple[float, float]  # in-plane link vectors at zero: joint 2 → 3, joint 3 → 4, joint 4 → tool (m)
+    u2: tuple[float, float]
+    w0: tuple[float, float]
+    s3: float               # +1 where joint 3's / 4's axis points along joint 2's, −1 against
+    s4: float
 
     @staticmethod
     def detect(chain: Chain) -> WaistPlanar | None:
@@ -130,57 +139,66 @@ class WaistPlanar:
             return None
         st = chain.scalar_state([0.0] * 4)
         z = [np.array(a) for a in st.axes]
-        o1 = np.array(st.origins[0])
+        o = [np.array(p) for p in st.origins]
+        pt = np.array(st.p)
         if abs(z[0] @ z[1]) > 1e-9:
             return None
         if any(np.linalg.norm(np.cross(z[1], z[i])) > 1e-9 for i in (2, 3)):
             return None
-        if abs((np.array(st.p) - o1) @ z[1]) > 1e-9:  # the tool must move in the plane of the waist axis
+        if abs((pt - o[0]) @ z[1]) > 1e-9:  # the tool must move in the plane of the waist axis
             return None
         u0 = np.cross(z[1], z[0])
         u0 /= np.linalg.norm(u0)
-        return WaistPlanar(chain=chain, o1=o1, z1=z[0], u0=u0, v0=np.cross(z[0], u0))
+        ex = np.cross(z[1], z[0])
+        ex /= np.linalg.norm(ex)
+        ey = np.cross(z[1], ex)
+
+        def c(P: np.ndarray) -> tuple[float, float]:
+            return float((P - o[1]) @ ex), float((P - o[1]) @ ey)
+
+        p3, p4, ptc = c(o[2]), c(o[3]), c(pt)
+        u1 = p3
+        u2 = (p4[0] - p3[0], p4[1] - p3[1])
+        if math.hypot(*u1) < 1e-9 or math.hypot(*u2) < 1e-9:
+            return None
+        return WaistPlanar(o1=o[0], z1=z[0], u0=u0, v0=np.cross(z[0], u0), n2=z[1], P2=o[1], ex=ex, ey=ey,
+                           R_tool0=np.array([st.x, st.y, st.z]).T, u1=u1, u2=u2,
+                           w0=(ptc[0] - p4[0], ptc[1] - p4[1]),
+                           s3=float(np.sign(z[2] @ z[1])), s4=float(np.sign(z[3] @ z[1])))
 
     def solve(self, position_m: np.ndarray, R_target: np.ndarray) -> ClosedForm:
-        """Every exact solution for a pose (world frame, m); empty when the pose is off the arm's
-        four-dimensional set of reachable poses or beyond the two-link reach."""
+        """Candidate solutions for a pose (world frame, m). Callers check each by FK: a pose off the arm's
+        four-dimensional set of reachable poses yields candidates that miss it."""
         d = np.asarray(position_m, dtype=float) - self.o1
-        h = d - (d @ self.z1) * self.z1
-        if np.linalg.norm(h) < 1e-9:
+        hx, hy = float(d @ self.u0), float(d @ self.v0)
+        if math.hypot(hx, hy) < 1e-9:
             return ClosedForm((), "the target lies on the waist axis (no unique waist angle)")
-        phi = math.atan2(h @ self.v0, h @ self.u0)
+        phi = math.atan2(hy, hx)
+        l1, l2 = math.hypot(*self.u1), math.hypot(*self.u2)
+        phi0 = math.atan2(self.u1[1], self.u1[0])
+        beta = math.atan2(self.u2[1], self.u2[0]) - phi0
+        z = self.z1
+        K = np.array([[0.0, -z[2], z[1]], [z[2], 0.0, -z[0]], [-z[1], z[0], 0.0]])
         sols = []
         for q1 in (phi, phi + math.pi):
-            st = self.chain.scalar_state([q1, 0.0, 0.0, 0.0])
-            n2 = np.array(st.axes[1])
-            signs = [float(np.sign(np.array(st.axes[i]) @ n2)) for i in (2, 3)]
-            R_a = np.array([st.x, st.y, st.z]).T
-            v = rotvec_from_matrix(R_target @ R_a.T)
-            psi = float(v @ n2)
-            if np.linalg.norm(v - psi * n2) > 1e-6:
-                continue  # the orientation needs a rotation the pitch joints cannot make
-            ex = np.cross(n2, self.z1)
-            ex /= np.linalg.norm(ex)
-            ey = np.cross(n2, ex)
-            P2 = np.array(st.origins[1])
-
-            def c(P: np.ndarray, P2: np.ndarray = P2, ex: np.ndarray = ex, ey: np.ndarray = ey) -> np.ndarray:
-                return np.array([(P - P2) @ ex, (P - P2) @ ey])
-
-            u1 = c(np.array(st.origins[2]))
-            u2 = c(np.array(st.origins[3])) - u1
-            w0 = c(np.array(st.p)) - c(np.array(st.origins[3]))
+            # undo the waist: Rodrigues rotation about z1 by −q1
+            R_back = np.eye(3) - math.sin(q1) * K + (1.0 - math.cos(q1)) * (K @ K)
+            p_loc = R_back @ d + self.o1
+            R_rel = (R_back @ R_target) @ self.R_tool0.T
+            # R_rel should be a rotation by psi about n2: trace = 1 + 2 cos psi, vee(R − Rᵀ) = 2 sin psi n2
+            w = (R_rel[2, 1] - R_rel[1, 2], R_rel[0, 2] - R_rel[2, 0], R_rel[1, 0] - R_rel[0, 1])
+            psi = math.atan2(0.5 * float(np.dot(w, self.n2)), 0.5 * (R_rel[0, 0] + R_rel[1, 1] + R_rel[2, 2] - 1))
+            x = float((p_loc - self.P2) @ self.ex)
+            y = float((p_loc - self.P2) @ self.ey)
             cp, sp = math.cos(psi), math.sin(psi)
-            W = c(np.asarray(position_m, dtype=float)) - np.array([cp * w0[0] - sp * w0[1], sp * w0[0] + cp * w0[1]])
-            l1, l2 = float(np.linalg.norm(u1)), float(np.linalg.norm(u2))
-            r = float(np.linalg.norm(W))
-            if l1 < 1e-12 or l2 < 1e-12 or r > l1 + l2 + 1e-9 or r < abs(l1 - l2) - 1e-9:
+            wx = x - (cp * self.w0[0] - sp * self.w0[1])
+            wy = y - (sp * self.w0[0] + cp * self.w0[1])
+            r = math.hypot(wx, wy)
+            if r > l1 + l2 + 1e-9 or r < abs(l1 - l2) - 1e-9:
                 continue
-            phi0 = math.atan2(u1[1], u1[0])
-            beta = math.atan2(u2[1], u2[0]) - phi0
-            for q2, gamma in _two_link(float(W[0]), float(W[1]), l1, l2, phi0):
-                q3 = signs[0] * (gamma - beta)
-                q4 = signs[1] * (psi - q2 - signs[0] * q3)
+            for q2, gamma in _two_link(wx, wy, l1, l2, phi0):
+                q3 = self.s3 * (gamma - beta)
+                q4 = self.s4 * (psi - q2 - self.s3 * q3)
                 sols.append(np.array([_wrap(q1), _wrap(q2), _wrap(q3), _wrap(q4)]))
         return ClosedForm(tuple(sols), "" if sols else "no closed-form branch reaches this pose")
 
