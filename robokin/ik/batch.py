@@ -58,8 +58,8 @@ def _search_rows(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.n
         improved = best_E[active] * 0.99 > E
         best_E[active[improved]] = E[improved]
         best_it[active[improved]] = iterations[active[improved]]
-        stalled = ~improved & ((iterations[active] - best_it[active] >= opts.patience)
-                               | (iterations[active] >= opts.max_iterations))
+        stalled = (~improved & (iterations[active] - best_it[active] >= opts.patience)) | (
+            iterations[active] >= opts.max_iterations)
         step = ~conv & ~stalled
         if not np.any(step) or time.perf_counter() > deadline:
             break
