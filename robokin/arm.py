@@ -115,6 +115,15 @@ class Arm:
         """Zero joint values, clamped into the limits."""
         return np.clip(np.zeros(self.dof), self.chain.lower, self.chain.upper)
 
+    @property
+    def ik_seed(self) -> np.ndarray:
+        """Where IK starts when no ``q0`` is given: the middle of every joint's range.
+
+        Zero joints are often a singular, stretched-out pose (the Panda's is) from which numerical IK
+        needs more restarts; mid-range measured best on the benchmark arms (BENCHMARKS.md).
+        """
+        return (self.chain.lower + self.chain.upper) / 2
+
     # ------------------------------------------------------------------ kinematics
     def fk(self, q: np.ndarray | list[float]) -> np.ndarray:
         """World pose of the tool, 4×4 (m): ``T_world_base · links(q) · T_flange_tool``.
@@ -167,7 +176,7 @@ class Arm:
            options: IKOptions | None = None, all_solutions: bool = False, **overrides: object) -> IKResult:
         """Joint values that put the tool at ``target``: a point (3,) (position-only) or a 4×4 pose.
 
-        The search starts at ``q0`` (default: :meth:`home_q`; must be inside the limits) and the result
+        The search starts at ``q0`` (default: :attr:`ik_seed`; must be inside the limits) and the result
         is the solution nearest it. ``options`` / keyword ``overrides`` set :class:`IKOptions` fields
         (e.g. ``tol_m=1e-5``, ``solver="newton"``). With ``all_solutions`` the search runs its whole
         budget and ``result.solutions`` lists every distinct solution found. Never raises for a target
@@ -175,7 +184,7 @@ class Arm:
         """
         opts = self._options(options, overrides)
         tgt = Target.from_array(target)
-        q_seed = self.home_q() if q0 is None else self.check_q(q0, within_limits=True, what="q0")
+        q_seed = self.ik_seed if q0 is None else self.check_q(q0, within_limits=True, what="q0")
         if q_seed.ndim != 1:
             raise JointValueError(f"q0 must be one joint vector of {self.dof} values")
         why = self._unreachable(tgt.position_m, opts.tol_m)
@@ -270,7 +279,7 @@ class Arm:
                  options: IKOptions | None = None, **overrides: object) -> BatchIKResult:
         """Solve many targets together: points (N, 3) or poses (N, 4, 4), vectorised over N.
 
-        ``q0`` is one seed for all (n,), one per target (N, n), or None (:meth:`home_q`). Unreachable
+        ``q0`` is one seed for all (n,), one per target (N, n), or None (:attr:`ik_seed`). Unreachable
         targets (by the reach bound) fail at once; the rest iterate as one batch with in-place restarts.
         """
         opts = self._options(options, overrides)
@@ -285,7 +294,7 @@ class Arm:
             raise TargetError("targets must be finite")
         N = arr.shape[0]
         if q0 is None:
-            Q0 = np.tile(self.home_q(), (N, 1))
+            Q0 = np.tile(self.ik_seed, (N, 1))
         else:
             q0a = self.check_q(q0, within_limits=True, what="q0")
             Q0 = np.tile(q0a, (N, 1)) if q0a.ndim == 1 else q0a

@@ -294,7 +294,7 @@ def build_parser() -> _Parser:
     i = sub.add_parser("ik", help="joint values that put the tool at X Y Z (and --rpy)",
                        description="Inverse kinematics. Position-only unless --rpy gives the tool's "
                                    "orientation (roll pitch yaw, R = Rz(yaw)·Ry(pitch)·Rx(roll)). The search "
-                                   "starts at --seed (default: zero joints clamped into the limits) and "
+                                   "starts at --seed (default: the middle of every joint's range) and "
                                    "returns the solution nearest it. Exit 1 if the target cannot be reached.")
     i.add_argument("config", metavar="CONFIG", help="arm config (YAML)")
     i.add_argument("x", metavar="X", type=float, help="target x (config length unit)")

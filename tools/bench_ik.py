@@ -5,8 +5,8 @@
     python3 tools/dev.py bench-ik --n 100 --arms ur5 panda
 
 For each arm, N targets come from FK of joint vectors drawn uniformly inside the limits (fixed seed, so
-every run solves the same targets). Each target is solved from the default seed (zero joints clamped to the
-limits), position-only and as a full pose. A solve counts as a success when the result lies inside the
+every run solves the same targets). Each target is solved from the default seed (``Arm.ik_seed``; rtb gets the same
+seed), position-only and as a full pose. A solve counts as a success when the result lies inside the
 limits with position error < 0.1 mm and (for poses) orientation error < 1e-3 rad, as re-measured here by FK.
 When roboticstoolbox-python is importable, its C++ ``ik_LM`` solves the same targets on a model built from
 the same DH table, and the ratio of median times is printed. Prints a Markdown table (for BENCHMARKS.md).
@@ -108,7 +108,7 @@ def bench_arm(name: str, n: int, seed: int, progress: Progress, with_rtb: bool) 
             rt = np.empty(n)
             rq = np.empty((n, arm.dof))
             rok = np.zeros(n, dtype=bool)
-            q0 = arm.home_q()
+            q0 = arm.ik_seed
             for i in range(n):
                 Tt = T[i]
                 t0 = time.perf_counter()
