@@ -65,6 +65,7 @@ class Chain:
         self._tool_R = tuple(tuple(float(v) for v in row) for row in Tt[:3, :3])
         self._ops = self._compile_ops()
         self._rev_list = [bool(r) for r in self.revolute]
+        self._all_revolute = bool(np.all(self.revolute))
 
     # ------------------------------------------------------------------ scalar kernel
     def _compile_ops(self) -> list[tuple]:
@@ -75,14 +76,15 @@ class Chain:
         otherwise. X operations that are the identity are left out.
         """
         ops: list[tuple] = []
+        ends: list[bool] = []
         for rev, th0, d0, a, ca, sa in self._links:
             kind = 0 if abs(sa) < 1e-15 and ca > 0 else (1 if abs(ca) < 1e-15 else 2)
             x_op = None if (a == 0.0 and kind == 0) else ("X", a, kind, ca, sa)
-            if self.modified and x_op:
-                ops.append(x_op)
-            ops.append(("J", rev, th0, d0))
-            if not self.modified and x_op:
-                ops.append(x_op)
+            link = [x_op, ("J", rev, th0, d0)] if self.modified else [("J", rev, th0, d0), x_op]
+            link = [o for o in link if o is not None]
+            ops += link
+            ends += [False] * (len(link) - 1) + [True]
+        self._op_ends_link = ends
         return ops
 
     def scalar_state(self, q: list[float] | tuple[float, ...]) -> ScalarState:
@@ -165,7 +167,8 @@ class Chain:
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
         """FK of ``Q`` (B, n) → (T_world_tool (B,4,4), axes (B,n,3), origins (B,n,3), frames or None).
 
-        ``frames`` (with ``want_frames``) is (B, n+2, 4, 4): base, the n DH link frames, tool.
+        ``frames`` (with ``want_frames``) is (B, n+2, 4, 4): base, the n DH link frames, tool. The same
+        column operations as :meth:`scalar_state`, each over all B rows at once.
         """
         Q = np.asarray(Q, dtype=float)
         nb = Q.shape[0]
@@ -179,30 +182,39 @@ class Chain:
         frames = np.empty((nb, self.n + 2, 4, 4)) if want_frames else None
         if frames is not None:
             frames[:, 0] = Bm
-        theta = np.where(self.revolute, self.theta0 + Q, self.theta0)
-        dist = np.where(self.revolute, self.d0, self.d0 + Q)
+        theta = self.theta0 + np.where(self.revolute, Q, 0.0)
         cth, sth = np.cos(theta), np.sin(theta)
-        for j in range(self.n):
-            a, ca, sa = self.a[j], self.cos_alpha[j], self.sin_alpha[j]
-            if self.modified:
-                p = p + a * x
-                y, z = ca * y + sa * z, ca * z - sa * y
-            axes[:, j] = z
-            origins[:, j] = p
-            c, s = cth[:, j:j + 1], sth[:, j:j + 1]
-            p = p + dist[:, j:j + 1] * z
-            x, y = c * x + s * y, c * y - s * x
-            if not self.modified:
-                p = p + a * x
-                y, z = ca * y + sa * z, ca * z - sa * y
-            if frames is not None:
-                _fill(frames[:, j + 1], x, y, z, p)
+        j = 0
+        for op, ends_link in zip(self._ops, self._op_ends_link):
+            if op[0] == "J":
+                axes[:, j] = z
+                origins[:, j] = p
+                if not op[1]:
+                    p = p + (op[3] + Q[:, j:j + 1]) * z
+                elif op[3]:
+                    p = p + op[3] * z
+                c, s = cth[:, j:j + 1], sth[:, j:j + 1]
+                x, y = c * x + s * y, c * y - s * x
+                j += 1
+            else:
+                _, a, kind, ca, sa = op
+                if a:
+                    p = p + a * x
+                if kind == 1:
+                    y, z = sa * z, -sa * y
+                elif kind == 2:
+                    y, z = ca * y + sa * z, ca * z - sa * y
+            if frames is not None and ends_link:
+                _fill(frames[:, j], x, y, z, p)
         Tt = self.T_flange_tool
-        p_tool = p + x * Tt[0, 3] + y * Tt[1, 3] + z * Tt[2, 3]
-        R = np.stack([x, y, z], axis=-1) @ Tt[:3, :3]
         T = np.zeros((nb, 4, 4))
-        T[:, :3, :3] = R
-        T[:, :3, 3] = p_tool
+        T[:, :3, 3] = p + x * Tt[0, 3] + y * Tt[1, 3] + z * Tt[2, 3]
+        if self.tool_has_rotation:
+            T[:, :3, :3] = np.stack([x, y, z], axis=-1) @ Tt[:3, :3]
+        else:
+            T[:, :3, 0] = x
+            T[:, :3, 1] = y
+            T[:, :3, 2] = z
         T[:, 3, 3] = 1.0
         if frames is not None:
             frames[:, -1] = T
@@ -212,11 +224,20 @@ class Chain:
                        position_only: bool = False) -> np.ndarray:
         """Geometric Jacobians (B, 6 or 3, n) from :meth:`batch_state` outputs (linear rows first)."""
         d = T[:, None, :3, 3] - origins
-        lin = np.where(self.revolute[None, :, None], np.cross(axes, d), axes)
-        if position_only:
-            return np.swapaxes(lin, 1, 2)
-        ang = np.where(self.revolute[None, :, None], axes, 0.0)
-        return np.concatenate([np.swapaxes(lin, 1, 2), np.swapaxes(ang, 1, 2)], axis=1)
+        ax, ay, az = axes[..., 0], axes[..., 1], axes[..., 2]
+        dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+        J = np.empty((T.shape[0], 3 if position_only else 6, self.n))
+        J[:, 0] = ay * dz - az * dy
+        J[:, 1] = az * dx - ax * dz
+        J[:, 2] = ax * dy - ay * dx
+        if not self._all_revolute:
+            pr = ~self.revolute
+            J[:, :3, pr] = np.swapaxes(axes[:, pr], 1, 2)
+        if not position_only:
+            J[:, 3:] = np.swapaxes(axes, 1, 2)
+            if not self._all_revolute:
+                J[:, 3:, ~self.revolute] = 0.0
+        return J
 
     # ------------------------------------------------------------------ reach
     def reach_bound(self) -> tuple[np.ndarray, float]:

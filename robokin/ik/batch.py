@@ -9,12 +9,17 @@ a target whose search stalls or runs out of iterations is re-seeded in place, so
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from robokin.chain import Chain
-from robokin.ik.result import IKOptions
+from robokin.ik.numeric import search
+from robokin.ik.result import IKOptions, Target
 from robokin.transforms import rotvec_from_matrix
+
+SCALAR_TAIL_ROWS = 4
+"""A search batch down to this many rows finishes them on the scalar kernel."""
 
 
 def batch_error(T: np.ndarray, P_t: np.ndarray, R_t: np.ndarray | None
@@ -64,6 +69,9 @@ def _search_rows(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.n
         if not np.any(step) or time.perf_counter() > deadline:
             break
         sel = np.flatnonzero(step)
+        if sel.size <= SCALAR_TAIL_ROWS:
+            _finish_scalar(chain, P_t, R_t, Q, active[sel], opts, success, pos_out, ang_out, iterations)
+            break
         Js = chain.batch_jacobian(T[sel], axes[sel], origins[sel], position_only)
         es = e[sel]
         lam = (opts.error_damping * E[sel] + opts.damping)[:, None, None]
@@ -76,6 +84,22 @@ def _search_rows(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.n
         Q[active] = np.clip(Q[active] + dq, lower, upper)
         iterations[active] += 1
     return Q, success, pos_out, ang_out, iterations
+
+
+def _finish_scalar(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q: np.ndarray, rows: np.ndarray,
+                   opts: IKOptions, success: np.ndarray, pos: np.ndarray, ang: np.ndarray,
+                   iterations: np.ndarray) -> None:
+    """Go on with the last few rows of a search on the scalar kernel (in place, same iteration budget):
+    a numpy iteration over a handful of rows costs several scalar iterations."""
+    for r in rows:
+        left = replace(opts, max_searches=1, max_iterations=max(1, int(opts.max_iterations - iterations[r])))
+        out = search(chain, Target(P_t[r], None if R_t is None else R_t[r]), Q[r], left)
+        iterations[r] += out.iterations
+        if out.solutions:
+            Q[r], pos[r], ang[r] = out.solutions[0]
+            success[r] = True
+        elif out.best_q is not None:
+            Q[r], pos[r], ang[r] = out.best_q, out.best_pos, out.best_angle
 
 
 def solve_batch(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray, opts: IKOptions,
