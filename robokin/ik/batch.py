@@ -36,9 +36,11 @@ def batch_error(T: np.ndarray, P_t: np.ndarray, R_t: np.ndarray | None
 
 
 def _search_rows(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray, opts: IKOptions,
-                 deadline: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                 deadline: float, group: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One search per row from ``Q0`` (no restarts): a row leaves the batch when it converges, stalls
-    for ``patience`` iterations or runs ``max_iterations``. Returns (Q, success, pos, ang, iterations)."""
+    for ``patience`` iterations or runs ``max_iterations``, or when another row of its ``group`` (the
+    same target from another seed) has converged. Returns (Q, success, pos, ang, iterations)."""
     lower, upper = chain.lower, chain.upper
     N, n = Q0.shape
     Q = np.clip(Q0, lower, upper)
@@ -52,6 +54,7 @@ def _search_rows(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.n
     position_only = R_t is None
     eye_m = np.eye(3 if position_only else 6)
     eye_n = np.eye(n)
+    group_done = None if group is None else np.zeros(int(group.max()) + 1, dtype=bool)
     while active.size:
         q = Q[active]
         T, axes, origins, _ = chain.batch_state(q)
@@ -66,6 +69,9 @@ def _search_rows(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.n
         stalled = (~improved & (iterations[active] - best_it[active] >= opts.patience)) | (
             iterations[active] >= opts.max_iterations)
         step = ~conv & ~stalled
+        if group_done is not None:
+            group_done[group[active[conv]]] = True
+            step &= ~group_done[group[active]]
         if not np.any(step) or time.perf_counter() > deadline:
             break
         sel = np.flatnonzero(step)
@@ -126,7 +132,7 @@ def solve_batch(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.nd
         rows = np.repeat(todo, k)
         seeds = lower + rng.random((rows.size, n)) * (upper - lower)
         Qr, ok, pr, ar, itr = _search_rows(chain, P_t[rows], None if R_t is None else R_t[rows], seeds, opts,
-                                           deadline)
+                                           deadline, group=np.repeat(np.arange(todo.size), k))
         np.add.at(iterations, rows, itr)
         searches[todo] += k
         dist = np.where(ok, np.linalg.norm(Qr - Q0[rows], axis=1), np.inf)
