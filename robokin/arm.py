@@ -18,7 +18,7 @@ import numpy as np
 from robokin.chain import Chain
 from robokin.config import load_arm_spec
 from robokin.errors import JointValueError, TargetError
-from robokin.ik.analytic import ClosedForm, Planar2R, WaistPlanar, fit_to_limits
+from robokin.ik.analytic import ClosedForm, Planar2R, WaistPlanar, fit_to_limits, fit_to_limits_batch
 from robokin.ik.batch import solve_batch
 from robokin.ik.numeric import search
 from robokin.ik.result import IKOptions, IKResult, Target
@@ -308,19 +308,14 @@ class Arm:
         searches = np.zeros(N, dtype=int)
         dist = np.linalg.norm(P_t - self._reach_centre, axis=1)
         todo = np.flatnonzero(dist <= self._reach + opts.tol_m)
-        if self.closed_form_name() is not None:
-            opts_cf = opts
-            rest = []
+        if self.waist_planar is not None and todo.size:
+            todo = self._ik_batch_waist_planar(P_t, R_t, Q0, todo, opts, Q, success, pos, ang)
+        elif self.planar2r is not None and R_t is None:
             for i in todo:
-                tgt = Target(P_t[i], None if R_t is None else R_t[i])
-                r = self._ik_closed_form(tgt, Q0[i], opts_cf)
-                if r is None:
-                    rest.append(i)
-                    continue
+                r = self._ik_closed_form(Target(P_t[i]), Q0[i], opts)
+                assert r is not None
                 Q[i], success[i], pos[i] = r.q, r.success, r.position_error
-                if ang is not None and r.orientation_error is not None:
-                    ang[i] = r.orientation_error
-            todo = np.array(rest, dtype=int)
+            todo = todo[:0]
         if todo.size:
             rng = np.random.default_rng(opts.seed)
             q_s, ok, p_e, a_e, it, se = solve_batch(
@@ -330,6 +325,48 @@ class Arm:
                 ang[todo] = a_e
         return BatchIKResult(Q, success, pos, ang, iters, searches)
 
+
+    def _ik_batch_waist_planar(self, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray,
+                               todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray,
+                               pos: np.ndarray, ang: np.ndarray | None) -> np.ndarray:
+        """Closed forms for the rows ``todo`` of an ``ik_batch``, vectorised: candidates, 2π fitting into the
+        limits, the one nearest the seed, an FK check (for points the free tool pitch is chosen on the arcs of
+        feasible pitches, near the seed's). Returns the rows left for the numerical search."""
+        wp = self.waist_planar
+        assert wp is not None
+        if R_t is not None:
+            cands, exists = wp.solve_batch(P_t[todo], R_t[todo])
+            return self._take_closed_form(todo, cands, exists, P_t, R_t, Q0, opts, Q, success, pos, ang)
+        cands = wp.solve_position_batch(P_t[todo], wp.pitch_of(Q0[todo]))
+        exists = ~np.isnan(cands[..., 0])
+        return self._take_closed_form(todo, np.nan_to_num(cands), exists, P_t, None, Q0, opts, Q, success, pos, ang)
+
+    def _take_closed_form(self, rows: np.ndarray, cands: np.ndarray, exists: np.ndarray, P_t: np.ndarray,
+                          R_t: np.ndarray | None, Q0: np.ndarray, opts: IKOptions, Q: np.ndarray,
+                          success: np.ndarray, pos: np.ndarray, ang: np.ndarray | None) -> np.ndarray:
+        """Of each row's candidates (N, k, n) keep those that exist, fit the limits (mod 2π) and pass FK; store
+        the one nearest the row's seed. Returns the rows that got none."""
+        near = Q0[rows][:, None, :]
+        fitted, fits = fit_to_limits_batch(cands, self.chain.revolute, self.chain.lower, self.chain.upper, near)
+        T = self.fk(fitted.reshape(-1, self.dof)).reshape(*cands.shape[:2], 4, 4)
+        p_err = np.linalg.norm(T[:, :, :3, 3] - P_t[rows][:, None], axis=-1)
+        good = exists & fits & (p_err < opts.tol_m)
+        a_err = None
+        if R_t is not None:
+            c = (np.einsum("nkij,nij->nk", T[:, :, :3, :3], R_t[rows]) - 1.0) * 0.5
+            a_err = np.arccos(np.clip(c, -1.0, 1.0))
+            good &= a_err < opts.tol_rad
+        dist = np.where(good, np.linalg.norm(fitted - near, axis=-1), np.inf)
+        best = np.argmin(dist, axis=1)
+        idx = np.arange(len(rows))
+        hit = good[idx, best]
+        r, b = rows[hit], best[hit]
+        Q[r] = fitted[idx[hit], b]
+        success[r] = True
+        pos[r] = p_err[idx[hit], b]
+        if ang is not None and a_err is not None:
+            ang[r] = a_err[idx[hit], b]
+        return rows[~hit]
 
 def load_arm(path: str | Path) -> Arm:
     """Load and validate an arm config (YAML) into an :class:`Arm`. Raises :class:`ConfigError`."""

@@ -247,3 +247,17 @@ joints:
     res = arm.ik(T)
     assert res.method == "analytic"
     check_reaches(arm, res, T, pose=True)
+
+
+def test_ik_batch_uses_the_waist_planar_closed_forms():
+    arm = robokin.load_arm(CONFIGS / "openmanipulator_x.yaml")
+    rng = np.random.default_rng(21)
+    Q = np.array([random_q(arm, rng) for _ in range(200)])
+    T = arm.fk(Q)
+    poses = arm.ik_batch(T)
+    assert poses.success.all() and (poses.iterations == 0).all()
+    np.testing.assert_allclose(arm.fk(poses.q), T, atol=1e-6)
+    points = arm.ik_batch(T[:, :3, 3])
+    assert points.success.all() and arm.within_limits(points.q).all()
+    assert (points.iterations == 0).mean() > 0.9  # the free pitch chosen in closed form for most points
+    np.testing.assert_allclose(arm.fk(points.q)[:, :3, 3], T[:, :3, 3], atol=1e-6)

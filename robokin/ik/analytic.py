@@ -203,6 +203,116 @@ class WaistPlanar:
         return ClosedForm(tuple(sols), "" if sols else "no closed-form branch reaches this pose")
 
 
+    def solve_batch(self, P: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`solve` for N poses at once: candidates (N, 4, 4) — waist facing / turned × elbow — and a
+        mask (N, 4) of the candidates that exist (still to be checked by FK)."""
+        d = np.asarray(P, dtype=float) - self.o1
+        N = d.shape[0]
+        hx, hy = d @ self.u0, d @ self.v0
+        phi = np.arctan2(hy, hx)
+        l1, l2 = math.hypot(*self.u1), math.hypot(*self.u2)
+        phi0 = math.atan2(self.u1[1], self.u1[0])
+        beta = math.atan2(self.u2[1], self.u2[0]) - phi0
+        z = self.z1
+        K = np.array([[0.0, -z[2], z[1]], [z[2], 0.0, -z[0]], [-z[1], z[0], 0.0]])
+        KK = K @ K
+        out = np.zeros((N, 4, 4))
+        ok = np.zeros((N, 4), dtype=bool)
+        for b, q1 in enumerate((phi, phi + math.pi)):
+            sq, cq = np.sin(q1), np.cos(q1)
+            R_back = np.eye(3) - sq[:, None, None] * K + (1.0 - cq)[:, None, None] * KK
+            p_loc = np.einsum("nij,nj->ni", R_back, d) + self.o1
+            R_rel = R_back @ R @ self.R_tool0.T
+            w = np.stack([R_rel[:, 2, 1] - R_rel[:, 1, 2], R_rel[:, 0, 2] - R_rel[:, 2, 0],
+                          R_rel[:, 1, 0] - R_rel[:, 0, 1]], axis=1)
+            tr = R_rel[:, 0, 0] + R_rel[:, 1, 1] + R_rel[:, 2, 2]
+            psi = np.arctan2(0.5 * (w @ self.n2), 0.5 * (tr - 1.0))
+            rel = p_loc - self.P2
+            x, y = rel @ self.ex, rel @ self.ey
+            cp, sp = np.cos(psi), np.sin(psi)
+            wx = x - (cp * self.w0[0] - sp * self.w0[1])
+            wy = y - (sp * self.w0[0] + cp * self.w0[1])
+            r2 = wx * wx + wy * wy
+            reach = (np.sqrt(r2) <= l1 + l2 + 1e-9) & (np.sqrt(r2) >= abs(l1 - l2) - 1e-9) & (hx * hx + hy * hy > 1e-18)
+            g = np.arccos(np.clip((r2 - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0))
+            for e, gamma in enumerate((g, -g)):
+                q2 = np.arctan2(wy, wx) - phi0 - np.arctan2(l2 * np.sin(gamma), l1 + l2 * np.cos(gamma))
+                q3 = self.s3 * (gamma - beta)
+                q4 = self.s4 * (psi - q2 - self.s3 * q3)
+                col = 2 * b + e
+                out[:, col] = _wrap_array(np.stack([q1, q2, q3, q4], axis=1))
+                ok[:, col] = reach
+        return out, ok
+
+
+    def pitch_of(self, Q: np.ndarray) -> np.ndarray:
+        """The tool pitch ψ (rotation about the pitch axis from the zero pose) of joint vectors (..., 4)."""
+        Q = np.asarray(Q, dtype=float)
+        return Q[..., 1] + self.s3 * Q[..., 2] + self.s4 * Q[..., 3]
+
+    def solve_position_batch(self, P: np.ndarray, psi_seed: np.ndarray) -> np.ndarray:
+        """Candidates for N points (position-only). The arm has one joint more than a point needs, so the
+        tool pitch ψ is free: the wrist point ``W(ψ) = c − Rot(ψ)·w0`` runs on a circle about the target, and
+        the two-link annulus cuts that circle into at most two arcs of feasible pitches. On each arc the
+        pitch nearest ``psi_seed`` (N,) and the arc's middle are taken, each with both elbows. Returns
+        (N, 16, 4) — waist facing / turned × 2 arcs × 2 pitches × 2 elbows — NaN where none exists."""
+        d = np.asarray(P, dtype=float) - self.o1
+        hx, hy = d @ self.u0, d @ self.v0
+        phi = np.arctan2(hy, hx)
+        l1, l2 = math.hypot(*self.u1), math.hypot(*self.u2)
+        phi0 = math.atan2(self.u1[1], self.u1[0])
+        beta = math.atan2(self.u2[1], self.u2[0]) - phi0
+        bw = math.hypot(*self.w0)
+        ang_w0 = math.atan2(self.w0[1], self.w0[0])
+        vz = d @ self.z1
+        out = []
+        for q1, sign in ((phi, 1.0), (phi + math.pi, -1.0)):
+            # in the waist-turned plane the point sits at horizontal distance ±|h| and height vz
+            h = sign * np.hypot(hx, hy)
+            rel = self.o1 + h[:, None] * self.u0 + vz[:, None] * self.z1 - self.P2
+            cx, cy = rel @ self.ex, rel @ self.ey
+            A = np.hypot(cx, cy)
+            delta = np.arctan2(cy, cx) - ang_w0
+            with np.errstate(divide="ignore", invalid="ignore"):
+                c_lo = (A * A + bw * bw - (l1 + l2) ** 2) / (2 * A * bw)
+                c_hi = (A * A + bw * bw - (l1 - l2) ** 2) / (2 * A * bw)
+            feasible = (c_lo <= 1.0) & (c_hi >= -1.0) & (A * bw > 1e-12)
+            t_min = np.arccos(np.clip(c_hi, -1.0, 1.0)) + 1e-9
+            t_max = np.arccos(np.clip(c_lo, -1.0, 1.0)) - 1e-9
+            seed_t = _wrap_array(psi_seed - delta)
+            for arc in (1.0, -1.0):  # t = ψ − δ on [t_min, t_max] or on [−t_max, −t_min]
+                for t in (arc * np.clip(arc * seed_t, t_min, t_max), arc * 0.5 * (t_min + t_max)):
+                    psi = delta + t
+                    cp, sp = np.cos(psi), np.sin(psi)
+                    wx = cx - (cp * self.w0[0] - sp * self.w0[1])
+                    wy = cy - (sp * self.w0[0] + cp * self.w0[1])
+                    r2 = wx * wx + wy * wy
+                    g = np.arccos(np.clip((r2 - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0))
+                    for gamma in (g, -g):
+                        q2 = np.arctan2(wy, wx) - phi0 - np.arctan2(l2 * np.sin(gamma), l1 + l2 * np.cos(gamma))
+                        q3 = self.s3 * (gamma - beta)
+                        q4 = self.s4 * (psi - q2 - self.s3 * q3)
+                        qs = np.stack([q1, q2, q3, q4], axis=-1)
+                        out.append(np.where(feasible[:, None], _wrap_array(qs), np.nan))
+        return np.stack(out, axis=1)
+
+def _wrap_array(angle_rad: np.ndarray) -> np.ndarray:
+    """Angles into [−π, π)."""
+    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
+
+
+def fit_to_limits_batch(Q: np.ndarray, revolute: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                        Q_near: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`fit_to_limits` for arrays (..., n): the fitted vectors and a mask of those that fit."""
+    two_pi = 2 * math.pi
+    k_lo = np.ceil((lower - Q) / two_pi - 1e-12)
+    k_hi = np.floor((upper - Q) / two_pi + 1e-12)
+    k = np.clip(np.round((Q_near - Q) / two_pi), k_lo, k_hi)
+    fitted = np.where(revolute, Q + k * two_pi, Q)
+    ok = np.where(revolute, k_lo <= k_hi, (lower - 1e-12 <= Q) & (upper + 1e-12 >= Q)).all(axis=-1)
+    return np.clip(fitted, lower, upper), ok
+
+
 def _wrap(angle_rad: float) -> float:
     """Angle into (−π, π]."""
     a = math.fmod(angle_rad + math.pi, 2 * math.pi)
