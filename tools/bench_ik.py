@@ -35,6 +35,7 @@ POS_TOL_M = 1e-4
 ROT_TOL_RAD = 1e-3
 # rtb's tol bounds its squared residual E = ½eᵀe; its default 1e-6 accepts ~1 mm errors. 1e-9 meets 0.1 mm.
 RTB_TOL = 1e-9
+BATCH_REPEATS = 3
 
 
 def targets_for(arm: robokin.Arm, n: int, seed: int) -> np.ndarray:
@@ -94,9 +95,11 @@ def bench_arm(name: str, n: int, seed: int, progress: Progress, with_rtb: bool) 
             Q[i], ok[i] = res.q, res.success
             progress.advance(bar)
         good = judge(arm, Q, T, pose, ok)
-        t0 = time.perf_counter()
-        out = arm.ik_batch(targets)
-        t_batch = time.perf_counter() - t0
+        t_batch = float("inf")
+        for _ in range(BATCH_REPEATS):  # best of a few: this machine's timing is noisy (a shared VM)
+            t0 = time.perf_counter()
+            out = arm.ik_batch(targets)
+            t_batch = min(t_batch, time.perf_counter() - t0)
         good_batch = judge(arm, out.q, T, pose, out.success)
         row = {"arm": name, "task": task, "n": n, "success": float(good.mean()),
                "median_us": float(np.median(times) * 1e6), "p95_us": float(np.percentile(times, 95) * 1e6),
