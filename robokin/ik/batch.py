@@ -63,7 +63,7 @@ def _search_rows(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.n
         conv = (pos < opts.tol_m) & (ang < opts.tol_rad)
         success[active[conv]] = True
         E = 0.5 * np.einsum("bi,bi->b", e, e)
-        improved = best_E[active] * 0.99 > E
+        improved = best_E[active] * opts.progress > E
         best_E[active[improved]] = E[improved]
         best_it[active[improved]] = iterations[active[improved]]
         stalled = (~improved & (iterations[active] - best_it[active] >= opts.patience)) | (

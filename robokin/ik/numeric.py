@@ -132,7 +132,7 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
     R_t = None if target.rotation is None else tuple(tuple(float(v) for v in target.rotation[:, k])
                                                      for k in range(3))
     position_only = R_t is None
-    tol_m, tol_rad, w_bar, k_e = opts.tol_m, opts.tol_rad, opts.damping, opts.error_damping
+    tol_m, tol_rad, w_bar, k_e, progress = opts.tol_m, opts.tol_rad, opts.damping, opts.error_damping, opts.progress
     newton = opts.solver is Solver.NEWTON
     out = SearchOutcome()
     deadline = time.perf_counter() + opts.timeout_s
@@ -152,7 +152,7 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
                 out.solutions.append((np.array(q), pos, ang))
                 break
             E = 0.5 * sum(v * v for v in e)
-            if best_E * 0.99 > E:
+            if best_E * progress > E:
                 best_E, best_it = E, it
             elif it - best_it >= opts.patience or it == opts.max_iterations:
                 break

@@ -38,11 +38,14 @@ class IKOptions:
     timeout_s: float = 1.0
     damping: float = 1e-9
     error_damping: float = 0.1
-    patience: int = 8
+    patience: int = 4
+    progress: float = 0.7
     solver: Solver = Solver.LM
     seed: int = 0
 
     def __post_init__(self) -> None:
+        if not 0 < self.progress <= 1:
+            raise ValueError(f"IKOptions.progress must be in (0, 1], got {self.progress!r}")
         for name in ("tol_m", "tol_rad", "timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"IKOptions.{name} must be > 0, got {getattr(self, name)!r}")
