@@ -39,8 +39,11 @@ def _search_rows(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.n
                  deadline: float, group: np.ndarray | None = None
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One search per row from ``Q0`` (no restarts): a row leaves the batch when it converges, stalls
-    for ``patience`` iterations or runs ``max_iterations``, or when another row of its ``group`` (the
-    same target from another seed) has converged. Returns (Q, success, pos, ang, iterations)."""
+    (see :class:`IKOptions`) or runs ``max_iterations``, or when another row of its ``group`` (the same
+    target from another seed) has converged. Returns (Q, success, pos, ang, iterations).
+
+    The rows still searching are kept compacted in their own arrays, so each iteration touches only them.
+    """
     lower, upper = chain.lower, chain.upper
     N, n = Q0.shape
     Q = np.clip(Q0, lower, upper)
@@ -48,47 +51,55 @@ def _search_rows(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.n
     ang_out = np.full(N, np.inf)
     success = np.zeros(N, dtype=bool)
     iterations = np.zeros(N, dtype=int)
-    best_E = np.full(N, np.inf)
-    best_it = np.zeros(N, dtype=int)
-    active = np.arange(N)
     position_only = R_t is None
     eye_m = np.eye(3 if position_only else 6)
     eye_n = np.eye(n)
     group_done = None if group is None else np.zeros(int(group.max()) + 1, dtype=bool)
-    while active.size:
-        q = Q[active]
+    # compacted state of the active rows
+    idx = np.arange(N)
+    q = Q.copy()
+    P_a = P_t
+    R_a = R_t
+    best_E = np.full(N, np.inf)
+    best_it = np.zeros(N, dtype=int)
+    it = np.zeros(N, dtype=int)
+    while idx.size:
         T, axes, origins, _ = chain.batch_state(q)
-        e, pos, ang = batch_error(T, P_t[active], None if position_only else R_t[active])
-        pos_out[active], ang_out[active] = pos, ang
+        e, pos, ang = batch_error(T, P_a, R_a)
         conv = (pos < opts.tol_m) & (ang < opts.tol_rad)
-        success[active[conv]] = True
         E = 0.5 * np.einsum("bi,bi->b", e, e)
-        improved = best_E[active] * opts.progress > E
-        best_E[active[improved]] = E[improved]
-        best_it[active[improved]] = iterations[active[improved]]
-        stalled = (~improved & (iterations[active] - best_it[active] >= opts.patience)) | (
-            iterations[active] >= opts.max_iterations)
-        step = ~conv & ~stalled
+        improved = best_E * opts.progress > E
+        best_E = np.where(improved, E, best_E)
+        best_it = np.where(improved, it, best_it)
+        step = ~conv & ((it - best_it < opts.patience) | improved) & (it < opts.max_iterations)
         if group_done is not None:
-            group_done[group[active[conv]]] = True
-            step &= ~group_done[group[active]]
-        if not np.any(step) or time.perf_counter() > deadline:
+            group_done[group[idx[conv]]] = True
+            step &= ~group_done[group[idx]]
+        out_time = time.perf_counter() > deadline
+        if out_time or not step.all():
+            leave = ~step | out_time
+            r = idx[leave]
+            Q[r], pos_out[r], ang_out[r], iterations[r] = q[leave], pos[leave], ang[leave], it[leave]
+            success[r] = conv[leave]
+            if out_time or not step.any():
+                break
+            keep = step
+            idx, q, P_a, best_E, best_it, it = idx[keep], q[keep], P_a[keep], best_E[keep], best_it[keep], it[keep]
+            R_a = None if R_a is None else R_a[keep]
+            T, axes, origins, e, E = T[keep], axes[keep], origins[keep], e[keep], E[keep]
+        if idx.size <= SCALAR_TAIL_ROWS:
+            Q[idx], iterations[idx] = q, it
+            _finish_scalar(chain, P_t, R_t, Q, idx, opts, success, pos_out, ang_out, iterations)
             break
-        sel = np.flatnonzero(step)
-        if sel.size <= SCALAR_TAIL_ROWS:
-            _finish_scalar(chain, P_t, R_t, Q, active[sel], opts, success, pos_out, ang_out, iterations)
-            break
-        Js = chain.batch_jacobian(T[sel], axes[sel], origins[sel], position_only)
-        es = e[sel]
-        lam = (opts.error_damping * E[sel] + opts.damping)[:, None, None]
+        Js = chain.batch_jacobian(T, axes, origins, position_only)
+        lam = (opts.error_damping * E + opts.damping)[:, None, None]
         Jt = np.swapaxes(Js, 1, 2)
         if n > Js.shape[1]:
-            dq = (Jt @ np.linalg.solve(Js @ Jt + lam * eye_m, es[:, :, None]))[:, :, 0]
+            dq = (Jt @ np.linalg.solve(Js @ Jt + lam * eye_m, e[:, :, None]))[:, :, 0]
         else:
-            dq = np.linalg.solve(Jt @ Js + lam * eye_n, Jt @ es[:, :, None])[:, :, 0]
-        active = active[sel]
-        Q[active] = np.clip(Q[active] + dq, lower, upper)
-        iterations[active] += 1
+            dq = np.linalg.solve(Jt @ Js + lam * eye_n, Jt @ e[:, :, None])[:, :, 0]
+        q = np.clip(q + dq, lower, upper)
+        it += 1
     return Q, success, pos_out, ang_out, iterations
 
 
