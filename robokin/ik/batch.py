@@ -119,14 +119,31 @@ def _finish_scalar(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q: np.
             Q[r], pos[r], ang[r] = out.best_q, out.best_pos, out.best_angle
 
 
+def _neighbour_seeds(seeds: np.ndarray, todo: np.ndarray, k: int, success: np.ndarray, Q: np.ndarray,
+                     P_t: np.ndarray, R_t: np.ndarray | None) -> None:
+    """Overwrite the first k/2 seeds of each unsolved target with the solutions of the solved targets
+    nearest it in task space (position in m, plus 0.1 m per unit of rotation-matrix distance)."""
+    solved = np.flatnonzero(success)
+    m = min(k // 2, solved.size)
+    if m == 0:
+        return
+    feat = P_t if R_t is None else np.concatenate([P_t, 0.1 * R_t.reshape(len(R_t), 9)], axis=1)
+    d2 = ((feat[todo][:, None, :] - feat[solved][None, :, :]) ** 2).sum(axis=-1)
+    nearest = np.argpartition(d2, m - 1, axis=1)[:, :m] if solved.size > m else np.tile(np.arange(m), (todo.size, 1))
+    block = seeds.reshape(todo.size, k, -1)
+    block[:, :m] = Q[solved[nearest]]
+
+
 def solve_batch(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray, opts: IKOptions,
                 rng: np.random.Generator, *, timeout_s: float | None = None, restarts_per_round: int = 8
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Solve N targets (positions ``P_t`` (N, 3), rotations ``R_t`` (N, 3, 3) or None) from seeds ``Q0``.
 
     The first search of every target starts at its seed; each target still unsolved then gets
-    ``restarts_per_round`` random seeds at once, searched side by side, round after round, until
-    ``max_searches`` or the time limit. Of a target's converged rows the one nearest its seed wins.
+    ``restarts_per_round`` seeds at once (twice as many each further round), searched side by side,
+    until ``max_searches`` or the time limit. In the first round half of them are the solutions of the
+    nearest solved targets (IK solutions vary smoothly over the workspace), the rest and all later ones
+    random. Of a target's converged rows the one nearest its seed wins.
     Returns ``(Q, success, position_error_m, orientation_error_rad, iterations, searches)`` per target;
     ``Q`` is the best attempt where ``success`` is False.
     """
@@ -136,12 +153,17 @@ def solve_batch(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.nd
     Q, success, pos, ang, iterations = _search_rows(chain, P_t, R_t, Q0, opts, deadline)
     searches = np.ones(N, dtype=int)
     k = max(1, restarts_per_round)
+    first_round = True
     while time.perf_counter() < deadline:
         todo = np.flatnonzero(~success & (searches < opts.max_searches))
         if not todo.size:
             break
+        k = max(1, min(k, int(np.min(opts.max_searches - searches[todo]))))
         rows = np.repeat(todo, k)
         seeds = lower + rng.random((rows.size, n)) * (upper - lower)
+        if first_round:
+            _neighbour_seeds(seeds, todo, k, success, Q, P_t, R_t)
+            first_round = False
         Qr, ok, pr, ar, itr = _search_rows(chain, P_t[rows], None if R_t is None else R_t[rows], seeds, opts,
                                            deadline, group=np.repeat(np.arange(todo.size), k))
         np.add.at(iterations, rows, itr)
@@ -156,4 +178,5 @@ def solve_batch(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.nd
                 best = block + int(np.argmin(pr[b] + ar[b]))
                 if pr[best] + ar[best] < pos[t_i] + ang[t_i]:
                     Q[t_i], pos[t_i], ang[t_i] = Qr[best], pr[best], ar[best]
+        k *= 2  # the few stubborn targets left: more seeds per round cost about the same
     return Q, success, pos, ang, iterations, searches
