@@ -138,6 +138,8 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
     deadline = time.perf_counter() + opts.timeout_s
     seed = [min(max(v, lo), hi) for v, lo, hi in zip(q0.tolist(), lower, upper)]
     n = chain.n
+    patience, max_iterations = opts.patience, opts.max_iterations
+    best_total, best = math.inf, None
     timed_out = False
     while out.searches < opts.max_searches:
         out.searches += 1
@@ -146,22 +148,22 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
         for it in range(opts.max_iterations + 1):
             st = chain.scalar_state(q)
             e, pos, ang = pose_error(st, p_t, R_t)
-            if pos < out.best_pos or (pos == out.best_pos and ang < out.best_angle):
-                out.best_q, out.best_pos, out.best_angle = np.array(q), pos, ang
+            E = 0.5 * sum(map(mul, e, e))
+            if best_total > E:
+                best_total, best = E, (q, pos, ang)
             if pos < tol_m and ang < tol_rad:
                 out.solutions.append((np.array(q), pos, ang))
                 break
-            E = 0.5 * sum(v * v for v in e)
             if best_E * progress > E:
                 best_E, best_it = E, it
-            elif it - best_it >= opts.patience or it == opts.max_iterations:
+            elif it - best_it >= patience or it == max_iterations:
                 break
             out.iterations += 1
             J = chain.scalar_jacobian(st, position_only)
             dq = newton_step(J, e) if newton else lm_step(J, e, k_e * E + w_bar)
             if dq is None:
                 break
-            q = [min(max(q[i] + dq[i], lower[i]), upper[i]) for i in range(n)]
+            q = [min(max(a + b, lo), hi) for a, b, lo, hi in zip(q, dq, lower, upper)]
         if out.solutions and not want_all:
             break
         if time.perf_counter() > deadline:
@@ -170,6 +172,8 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
         if rng is None:  # made only when a restart is needed: creating a Generator costs ~7 µs
             rng = np.random.default_rng(opts.seed)
         seed = (lower_a + rng.random(n) * span_a).tolist()
+    if best is not None:
+        out.best_q, out.best_pos, out.best_angle = np.array(best[0]), best[1], best[2]
     if out.solutions:
         out.reason = "converged"
     elif timed_out:
