@@ -14,7 +14,7 @@ from dataclasses import replace
 import numpy as np
 
 from robokin.chain import Chain
-from robokin.ik.numeric import search
+from robokin.ik.numeric import NEAR, search
 from robokin.ik.result import IKOptions, Target
 from robokin.transforms import rotvec_from_matrix
 
@@ -71,7 +71,8 @@ def _search_rows(chain: Chain, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.n
         improved = best_E * opts.progress > E
         best_E = np.where(improved, E, best_E)
         best_it = np.where(improved, it, best_it)
-        step = ~conv & ((it - best_it < opts.patience) | improved) & (it < opts.max_iterations)
+        near = (pos < NEAR * opts.tol_m) & (ang < NEAR * opts.tol_rad)
+        step = ~conv & ((it - best_it < opts.patience) | improved | near) & (it < opts.max_iterations)
         if group_done is not None:
             group_done[group[idx[conv]]] = True
             step &= ~group_done[group[idx]]

@@ -25,6 +25,9 @@ from robokin.chain import Chain, ScalarState
 from robokin.ik.result import IKOptions, Solver, Target
 from robokin.transforms import rotvec_from_matrix
 
+NEAR = 1000.0
+"""A search within NEAR × the tolerances of the target is never called stalled; it runs its iterations."""
+
 
 def pose_error(st: ScalarState, p_t: tuple[float, float, float],
                R_t: tuple[tuple[float, ...], ...] | None) -> tuple[list[float], float, float]:
@@ -139,6 +142,7 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
     seed = [min(max(v, lo), hi) for v, lo, hi in zip(q0.tolist(), lower, upper)]
     n = chain.n
     patience, max_iterations = opts.patience, opts.max_iterations
+    near_m, near_rad = NEAR * tol_m, NEAR * tol_rad
     best_total, best = math.inf, None
     timed_out = False
     while out.searches < opts.max_searches:
@@ -156,8 +160,8 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
                 break
             if best_E * progress > E:
                 best_E, best_it = E, it
-            elif it - best_it >= patience or it == max_iterations:
-                break
+            elif (it - best_it >= patience and not (pos < near_m and ang < near_rad)) or it == max_iterations:
+                break  # stalled: unless it is nearly there (slow final approach near a singularity)
             out.iterations += 1
             J = chain.scalar_jacobian(st, position_only)
             dq = newton_step(J, e) if newton else lm_step(J, e, k_e * E + w_bar)
