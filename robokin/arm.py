@@ -192,7 +192,7 @@ class Arm:
             return IKResult(q=q_seed.copy(), success=False, position_error=float("nan"),
                             orientation_error=None if tgt.position_only else float("nan"),
                             iterations=0, reason=why, searches=0, method="reach bound")
-        closed = self._ik_closed_form(tgt, q_seed, opts)
+        closed = self._ik_closed_form(tgt, q_seed, opts, all_solutions)
         if closed is not None:
             return closed
         out = search(self.chain, tgt, q_seed, opts, want_all=all_solutions)
@@ -242,29 +242,37 @@ class Arm:
         fitted.sort(key=lambda f: float(np.linalg.norm(f - q_near)))
         return fitted
 
-    def _ik_closed_form(self, tgt: Target, q_seed: np.ndarray, opts: IKOptions) -> IKResult | None:
+    def _ik_closed_form(self, tgt: Target, q_seed: np.ndarray, opts: IKOptions, all_solutions: bool = False
+                        ) -> IKResult | None:
         """The closed-form answer where one applies; None to go on numerically.
 
-        Every branch is checked by FK and fitted into the limits (mod 2π) before it counts. A planar
+        Every branch is fitted into the limits (mod 2π) and checked by FK before it counts (for a
+        waist + planar arm's point, a pick among infinitely many, only until the nearest one passes). A planar
         two-link arm has nothing else to try, so its failure is final; for the waist + planar arm a pose
         with no valid branch falls through to the numerical search.
         """
         cf: ClosedForm
         if self.planar2r is not None and tgt.position_only:
-            cf, final = self.planar2r.solve(tgt.position_m), True
+            cf, final, pick_one = self.planar2r.solve(tgt.position_m), True, False
         elif self.waist_planar is not None and not tgt.position_only:
             assert tgt.rotation is not None
-            cf, final = self.waist_planar.solve(tgt.position_m, tgt.rotation), False
+            cf, final, pick_one = self.waist_planar.solve(tgt.position_m, tgt.rotation), False, False
+        elif self.waist_planar is not None and not all_solutions:
+            # a point: one joint to spare, so the closed form picks the pitch (--all searches numerically)
+            wp = self.waist_planar
+            cf, final, pick_one = wp.solve_position(tgt.position_m, float(wp.pitch_of(q_seed))), False, True
         else:
             return None
-        good = []
-        for q in cf.solutions:
-            pos, ang = self._errors(q, tgt)
-            if pos < opts.tol_m and (ang is None or ang < opts.tol_rad):
-                good.append(q)
-        sols = self._nearest_first(good, q_seed)
+        sols = []
+        for q in self._nearest_first(list(cf.solutions), q_seed):  # FK-check nearest first
+            pos_q, ang_q = self._errors(q, tgt)
+            if pos_q < opts.tol_m and (ang_q is None or ang_q < opts.tol_rad):
+                if not sols:
+                    pos, ang = pos_q, ang_q
+                sols.append(q)
+                if pick_one:
+                    break
         if sols:
-            pos, ang = self._errors(sols[0], tgt)
             return IKResult(q=sols[0], success=True, position_error=pos, orientation_error=ang, iterations=0,
                             reason=f"closed form ({self.closed_form_name()})", searches=0, method="analytic",
                             solutions=tuple(sols))

@@ -198,13 +198,20 @@ joints:
 
 def test_waist_planar_closed_form_on_openmanipulator_x():
     arm = robokin.load_arm(CONFIGS / "openmanipulator_x.yaml")
-    assert arm.closed_form_name() == "waist + planar three-link (poses)"
+    assert arm.closed_form_name().startswith("waist + planar three-link")
     rng = np.random.default_rng(8)
+    analytic_points = 0
     for _ in range(30):
         T = arm.fk(random_q(arm, rng))
         res = arm.ik(T)
         assert res.method == "analytic" and res.iterations == 0
         check_reaches(arm, res, T, pose=True)
+        point = arm.ik(T[:3, 3])
+        check_reaches(arm, point, T, pose=False)
+        analytic_points += point.method == "analytic"
+    assert analytic_points >= 27  # the free pitch is found in closed form for nearly every point
+    many = arm.ik(T[:3, 3], all_solutions=True, max_searches=10)  # --all: distinct numerical solutions
+    assert many.method == "lm" and len(many.solutions) >= 2
 
 
 def test_waist_planar_gives_every_branch():

@@ -250,6 +250,48 @@ class WaistPlanar:
         Q = np.asarray(Q, dtype=float)
         return Q[..., 1] + self.s3 * Q[..., 2] + self.s4 * Q[..., 3]
 
+    def solve_position(self, position_m: np.ndarray, psi_seed: float) -> ClosedForm:
+        """:meth:`solve_position_batch` for one point, in plain floats (a numpy pass over one row costs
+        more than the whole solve): candidates at the feasible pitch nearest ``psi_seed`` on each arc."""
+        d = [float(v) for v in np.asarray(position_m, dtype=float) - self.o1]
+        u0, v0, z1 = self.u0.tolist(), self.v0.tolist(), self.z1.tolist()
+        hx = d[0] * u0[0] + d[1] * u0[1] + d[2] * u0[2]
+        hy = d[0] * v0[0] + d[1] * v0[1] + d[2] * v0[2]
+        vz = d[0] * z1[0] + d[1] * z1[1] + d[2] * z1[2]
+        phi, hr = math.atan2(hy, hx), math.hypot(hx, hy)
+        l1, l2 = math.hypot(*self.u1), math.hypot(*self.u2)
+        phi0 = math.atan2(self.u1[1], self.u1[0])
+        beta = math.atan2(self.u2[1], self.u2[0]) - phi0
+        w0x, w0y = self.w0
+        bw, ang_w0 = math.hypot(w0x, w0y), math.atan2(w0y, w0x)
+        base = (self.o1 - self.P2).tolist()
+        ex, ey = self.ex.tolist(), self.ey.tolist()
+        sols = []
+        for q1, sign in ((phi, 1.0), (phi + math.pi, -1.0)):
+            rel = [base[i] + sign * hr * u0[i] + vz * z1[i] for i in range(3)]
+            cx = rel[0] * ex[0] + rel[1] * ex[1] + rel[2] * ex[2]
+            cy = rel[0] * ey[0] + rel[1] * ey[1] + rel[2] * ey[2]
+            A = math.hypot(cx, cy)
+            if A * bw < 1e-12:
+                continue
+            c_lo = (A * A + bw * bw - (l1 + l2) ** 2) / (2 * A * bw)
+            c_hi = (A * A + bw * bw - (l1 - l2) ** 2) / (2 * A * bw)
+            if c_lo > 1.0 or c_hi < -1.0:
+                continue
+            t_min = math.acos(max(-1.0, min(1.0, c_hi))) + 1e-9
+            t_max = math.acos(max(-1.0, min(1.0, c_lo))) - 1e-9
+            delta = math.atan2(cy, cx) - ang_w0
+            seed_t = _wrap(psi_seed - delta)
+            for arc in (1.0, -1.0):
+                psi = delta + arc * min(max(arc * seed_t, t_min), t_max)
+                cp, sp = math.cos(psi), math.sin(psi)
+                wx, wy = cx - (cp * w0x - sp * w0y), cy - (sp * w0x + cp * w0y)
+                for q2, gamma in _two_link(wx, wy, l1, l2, phi0):
+                    q3 = self.s3 * (gamma - beta)
+                    q4 = self.s4 * (psi - q2 - self.s3 * q3)
+                    sols.append(np.array([_wrap(q1), _wrap(q2), _wrap(q3), _wrap(q4)]))
+        return ClosedForm(tuple(sols), "" if sols else "no closed-form branch reaches this point")
+
     def solve_position_batch(self, P: np.ndarray, psi_seed: np.ndarray) -> np.ndarray:
         """Candidates for N points (position-only). The arm has one joint more than a point needs, so the
         tool pitch ψ is free: the wrist point ``W(ψ) = c − Rot(ψ)·w0`` runs on a circle about the target, and
