@@ -18,7 +18,7 @@ import numpy as np
 from robokin.chain import Chain
 from robokin.config import load_arm_spec
 from robokin.errors import JointValueError, TargetError
-from robokin.ik.analytic import ClosedForm, Planar2R, WaistPlanar, fit_to_limits, fit_to_limits_batch
+from robokin.ik.analytic import ClosedForm, Planar2R, WaistPlanar, fit_to_limits_batch
 from robokin.ik.batch import solve_batch
 from robokin.ik.numeric import search
 from robokin.ik.result import IKOptions, IKResult, Target
@@ -232,15 +232,19 @@ class Arm:
 
     def _nearest_first(self, qs: list[np.ndarray], q_near: np.ndarray, tol: float = 1e-4
                        ) -> list[np.ndarray]:
-        """Wrap each solution (mod 2π) toward ``q_near`` inside the limits, drop duplicates, sort by
-        distance to ``q_near``."""
-        fitted = []
-        for q in qs:
-            f = fit_to_limits(q, self.chain.revolute, self.chain.lower, self.chain.upper, q_near)
-            if f is not None and not any(np.max(np.abs(f - g)) < tol for g in fitted):
-                fitted.append(f)
-        fitted.sort(key=lambda f: float(np.linalg.norm(f - q_near)))
-        return fitted
+        """Wrap each solution (mod 2π) toward ``q_near`` inside the limits, sort by distance to ``q_near``,
+        drop duplicates (within ``tol`` on every joint)."""
+        if not qs:
+            return []
+        fitted, ok = fit_to_limits_batch(np.array(qs), self.chain.revolute, self.chain.lower, self.chain.upper,
+                                         q_near)
+        fitted = fitted[ok]
+        order = np.argsort(np.linalg.norm(fitted - q_near, axis=1), kind="stable")
+        out: list[np.ndarray] = []
+        for f in fitted[order]:
+            if not any(float(np.max(np.abs(f - g))) < tol for g in out):
+                out.append(f)
+        return out
 
     def _ik_closed_form(self, tgt: Target, q_seed: np.ndarray, opts: IKOptions, all_solutions: bool = False
                         ) -> IKResult | None:

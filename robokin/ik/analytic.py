@@ -252,7 +252,8 @@ class WaistPlanar:
 
     def solve_position(self, position_m: np.ndarray, psi_seed: float) -> ClosedForm:
         """:meth:`solve_position_batch` for one point, in plain floats (a numpy pass over one row costs
-        more than the whole solve): candidates at the feasible pitch nearest ``psi_seed`` on each arc."""
+        more than the whole solve): on each arc of feasible pitches, the one nearest ``psi_seed`` and the
+        arc's middle."""
         d = [float(v) for v in np.asarray(position_m, dtype=float) - self.o1]
         u0, v0, z1 = self.u0.tolist(), self.v0.tolist(), self.z1.tolist()
         hx = d[0] * u0[0] + d[1] * u0[1] + d[2] * u0[2]
@@ -282,8 +283,9 @@ class WaistPlanar:
             t_max = math.acos(max(-1.0, min(1.0, c_lo))) - 1e-9
             delta = math.atan2(cy, cx) - ang_w0
             seed_t = _wrap(psi_seed - delta)
-            for arc in (1.0, -1.0):
-                psi = delta + arc * min(max(arc * seed_t, t_min), t_max)
+            for arc, mid in ((1.0, False), (-1.0, False), (1.0, True), (-1.0, True)):
+                t = 0.5 * (t_min + t_max) if mid else min(max(arc * seed_t, t_min), t_max)
+                psi = delta + arc * t
                 cp, sp = math.cos(psi), math.sin(psi)
                 wx, wy = cx - (cp * w0x - sp * w0y), cy - (sp * w0x + cp * w0y)
                 for q2, gamma in _two_link(wx, wy, l1, l2, phi0):
@@ -345,7 +347,8 @@ def _wrap_array(angle_rad: np.ndarray) -> np.ndarray:
 
 def fit_to_limits_batch(Q: np.ndarray, revolute: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                         Q_near: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`fit_to_limits` for arrays (..., n): the fitted vectors and a mask of those that fit."""
+    """Joint vectors (..., n) equal to ``Q`` modulo 2π on revolute joints, inside the limits and nearest
+    ``Q_near``: returns the fitted vectors and a mask (...) of those that could be fitted."""
     two_pi = 2 * math.pi
     k_lo = np.ceil((lower - Q) / two_pi - 1e-12)
     k_hi = np.floor((upper - Q) / two_pi + 1e-12)
@@ -361,23 +364,3 @@ def _wrap(angle_rad: float) -> float:
     if a <= 0:
         a += 2 * math.pi
     return a - math.pi
-
-
-def fit_to_limits(q: np.ndarray, revolute: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                  q_near: np.ndarray) -> np.ndarray | None:
-    """The joint vector equal to ``q`` modulo 2π on revolute joints that lies inside the limits and is
-    nearest ``q_near``; None when no such vector exists."""
-    two_pi = 2 * math.pi
-    out = []
-    for v, rev, lo, hi, near in zip(np.asarray(q, dtype=float).tolist(), revolute.tolist(), lower.tolist(),
-                                    upper.tolist(), np.asarray(q_near, dtype=float).tolist()):
-        if rev:
-            k_lo = math.ceil((lo - v) / two_pi - 1e-12)
-            k_hi = math.floor((hi - v) / two_pi + 1e-12)
-            if k_lo > k_hi:
-                return None
-            v += min(max(round((near - v) / two_pi), k_lo), k_hi) * two_pi
-        elif not lo - 1e-12 <= v <= hi + 1e-12:
-            return None
-        out.append(min(max(v, lo), hi))
-    return np.array(out)
