@@ -20,6 +20,7 @@ import time
 from operator import mul
 
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 from robokin.chain import Chain, ScalarState
 from robokin.ik.result import IKOptions, Solver, Target
@@ -88,21 +89,21 @@ def _lm_step_3(J: list[list[float]], e: list[float], lam: float) -> list[float] 
 
 def lm_step(J: list[list[float]], e: list[float], lam: float) -> list[float] | None:
     """Damped least-squares step ``Jᵀ(JJᵀ + λI)⁻¹e``, or the equal n×n form ``(JᵀJ + λI)⁻¹Jᵀe`` when
-    n ≤ m (the smaller system is solved). None if the system is singular."""
+    n ≤ m (the smaller system is solved, by LAPACK's Cholesky ``dposv``: numpy's ``solve`` costs five
+    times as much in call overhead on a 6×6). None if the system is not positive definite."""
     m, n = len(J), len(J[0])
     if m == 3 and n >= 3:  # position-only: a 3×3 system is cheaper in floats than one numpy call
         return _lm_step_3(J, e, lam)
     Ja = np.array(J)
-    try:
-        if n > m:
-            A = Ja @ Ja.T
-            A.flat[:: m + 1] += lam
-            return (Ja.T @ np.linalg.solve(A, e)).tolist()
-        A = Ja.T @ Ja
-        A.flat[:: n + 1] += lam
-        return np.linalg.solve(A, Ja.T @ e).tolist()
-    except np.linalg.LinAlgError:
-        return None
+    if n > m:
+        A = Ja @ Ja.T
+        A.flat[:: m + 1] += lam
+        _, y, info = dposv(A, e)
+        return None if info else (Ja.T @ y).tolist()
+    A = Ja.T @ Ja
+    A.flat[:: n + 1] += lam
+    _, x, info = dposv(A, Ja.T @ e)
+    return None if info else x.tolist()
 
 
 def newton_step(J: list[list[float]], e: list[float]) -> list[float]:
