@@ -24,6 +24,27 @@ from robokin.ik.numeric import search
 from robokin.ik.result import IKOptions, IKResult, Target
 from robokin.spec import ArmSpec
 
+_DEFAULT_OPTIONS = IKOptions()
+
+
+def _fit_to_limits(q: list[float], revolute: list[bool], lower: list[float], upper: list[float],
+                   q_near: list[float]) -> list[float] | None:
+    """One joint vector equal to ``q`` modulo 2π on revolute joints, inside the limits and nearest
+    ``q_near`` (plain floats; :func:`fit_to_limits_batch` does arrays); None if none exists."""
+    two_pi = 2 * math.pi
+    out = []
+    for v, rev, lo, hi, near in zip(q, revolute, lower, upper, q_near):
+        if rev:
+            k_lo = math.ceil((lo - v) / two_pi - 1e-12)
+            k_hi = math.floor((hi - v) / two_pi + 1e-12)
+            if k_lo > k_hi:
+                return None
+            v += min(max(round((near - v) / two_pi), k_lo), k_hi) * two_pi
+        elif not lo - 1e-12 <= v <= hi + 1e-12:
+            return None
+        out.append(min(max(v, lo), hi))
+    return out
+
 
 @dataclass(frozen=True)
 class BatchIKResult:
@@ -47,6 +68,9 @@ class Arm:
         self.planar2r = Planar2R.detect(self.chain)
         self.waist_planar = WaistPlanar.detect(self.chain)
         self._reach_centre, self._reach = self.chain.reach_bound()
+        self._rev = self.chain.revolute.tolist()
+        self._lo = self.chain.lower.tolist()
+        self._hi = self.chain.upper.tolist()
 
     # ------------------------------------------------------------------ description
     @property
@@ -162,7 +186,7 @@ class Arm:
 
     # ------------------------------------------------------------------ inverse kinematics
     def _options(self, options: IKOptions | None, overrides: dict) -> IKOptions:
-        opts = options or IKOptions()
+        opts = options or _DEFAULT_OPTIONS
         return replace(opts, **overrides) if overrides else opts
 
     def _unreachable(self, position_m: np.ndarray, tol_m: float) -> str | None:
@@ -236,12 +260,19 @@ class Arm:
         drop duplicates (within ``tol`` on every joint)."""
         if not qs:
             return []
-        fitted, ok = fit_to_limits_batch(np.array(qs), self.chain.revolute, self.chain.lower, self.chain.upper,
-                                         q_near)
-        fitted = fitted[ok]
-        order = np.argsort(np.linalg.norm(fitted - q_near, axis=1), kind="stable")
+        if len(qs) <= 4:  # the usual case: a numpy pass over a few rows costs more than plain floats
+            fitted = [f for f in (_fit_to_limits(q.tolist(), self._rev, self._lo, self._hi, q_near.tolist())
+                                  for q in qs) if f is not None]
+            cand = np.array(fitted) if fitted else np.zeros((0, self.dof))
+        else:
+            cand, ok = fit_to_limits_batch(np.array(qs), self.chain.revolute, self.chain.lower,
+                                           self.chain.upper, q_near)
+            cand = cand[ok]
+        if len(cand) <= 1:
+            return list(cand)
+        order = np.argsort(np.linalg.norm(cand - q_near, axis=1), kind="stable")
         out: list[np.ndarray] = []
-        for f in fitted[order]:
+        for f in cand[order]:
             if not any(float(np.max(np.abs(f - g))) < tol for g in out):
                 out.append(f)
         return out

@@ -132,9 +132,8 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
     is spent); return every converged vector (m-error, rad-error) and the best attempt."""
     lower, upper = chain.lower.tolist(), chain.upper.tolist()
     lower_a, span_a = chain.lower, chain.upper - chain.lower
-    p_t = tuple(float(v) for v in target.position_m)
-    R_t = None if target.rotation is None else tuple(tuple(float(v) for v in target.rotation[:, k])
-                                                     for k in range(3))
+    p_t = tuple(target.position_m.tolist())
+    R_t = None if target.rotation is None else tuple(map(tuple, target.rotation.T.tolist()))
     position_only = R_t is None
     tol_m, tol_rad, w_bar, k_e, progress = opts.tol_m, opts.tol_rad, opts.damping, opts.error_damping, opts.progress
     newton = opts.solver is Solver.NEWTON

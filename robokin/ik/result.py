@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
 
 from robokin.errors import TargetError
-
-_EYE3 = np.eye(3)
 
 
 class Solver(str, Enum):
@@ -79,18 +78,21 @@ class Target:
         """A (3,) point or a (4, 4) homogeneous pose → :class:`Target`; anything else is a TargetError."""
         arr = np.asarray(target, dtype=float)
         if arr.shape == (3,):
-            if not np.all(np.isfinite(arr)):
+            if not math.isfinite(arr[0] + arr[1] + arr[2]):
                 raise TargetError(f"target position must be finite, got {arr.tolist()}")
             return Target(arr.copy())
         if arr.shape == (4, 4):
-            if not np.all(np.isfinite(arr)):
+            rows = arr.tolist()
+            if not all(math.isfinite(v) for row in rows for v in row):
                 raise TargetError("target pose must be finite")
-            R = arr[:3, :3]
-            (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+            (a, b, c), (d, e, f), (g, h, i) = (r[:3] for r in rows[:3])
             det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
-            if float(np.abs(R @ R.T - _EYE3).max()) > 1e-6 or det < 0:
+            gram_err = max(abs(a * a + b * b + c * c - 1), abs(d * d + e * e + f * f - 1),
+                           abs(g * g + h * h + i * i - 1), abs(a * d + b * e + c * f), abs(a * g + b * h + c * i),
+                           abs(d * g + e * h + f * i))
+            if gram_err > 1e-6 or det < 0:
                 raise TargetError("target pose's rotation part is not a rotation matrix")
-            return Target(arr[:3, 3].copy(), R.copy())
+            return Target(arr[:3, 3].copy(), arr[:3, :3].copy())
         raise TargetError(f"target must be a point (3,) or a pose (4, 4), got shape {arr.shape}")
 
 
