@@ -129,7 +129,8 @@ def _neighbour_seeds(seeds: np.ndarray, todo: np.ndarray, k: int, success: np.nd
     if m == 0:
         return
     feat = P_t if R_t is None else np.concatenate([P_t, 0.1 * R_t.reshape(len(R_t), 9)], axis=1)
-    d2 = ((feat[todo][:, None, :] - feat[solved][None, :, :]) ** 2).sum(axis=-1)
+    a, b = feat[todo], feat[solved]
+    d2 = (a * a).sum(axis=1)[:, None] + (b * b).sum(axis=1)[None, :] - 2.0 * (a @ b.T)  # |a − b|² by BLAS
     nearest = np.argpartition(d2, m - 1, axis=1)[:, :m] if solved.size > m else np.tile(np.arange(m), (todo.size, 1))
     block = seeds.reshape(todo.size, k, -1)
     block[:, :m] = Q[solved[nearest]]
