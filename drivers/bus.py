@@ -1,0 +1,430 @@
+"""The host side of a Dynamixel bus, built on dynamixel-sdk's PortHandler / PacketHandler / Group* classes.
+
+The host never builds packets itself: every byte goes through the SDK. This module adds what the SDK leaves
+to its users: registers by name (with the model's address, size and signedness), unit conversion, typed
+errors that name the servo and register, retries, and the bookkeeping of which model sits at which id.
+
+    with DynamixelBus("/dev/ttyUSB0", baudrate=1_000_000) as bus:
+        bus.connect({11: "XM430-W350", 12: "XM430-W350"})      # every id answers with its model, or one error
+        bus.write(11, Register.TORQUE_ENABLE, 1)                 # reliable: waits for the status packet
+        bus.sync_write(Register.GOAL_POSITION, {11: 2048, 12: 3000})   # fire-and-forget, for control loops
+        positions = bus.sync_read(Register.PRESENT_POSITION, [11, 12])
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+import dynamixel_sdk as sdk
+import serial
+
+from drivers.control_table import MODELS_BY_NUMBER, ModelSpec, Register, RegisterSpec, model
+from drivers.errors import (
+    P1_ERRORS,
+    RESULT_ERRORS,
+    CommunicationError,
+    CorruptReplyError,
+    DriverError,
+    HardwareAlertError,
+    NoReplyError,
+    PortError,
+    RegisterError,
+    ServoMismatchError,
+    StatusError,
+    decode_hardware_error,
+)
+from drivers.sim.port import URLPortHandler
+
+SCAN_BAUDRATES = (1_000_000, 57600, 115200, 2_000_000, 3_000_000, 4_000_000, 9600)
+"""Baud rates ``scan(all_baudrates=True)`` tries, most common first (4.5 Mbps: not settable via the SDK)."""
+
+
+@dataclass(frozen=True)
+class ScanHit:
+    """A servo found by :meth:`DynamixelBus.scan`."""
+
+    id: int
+    model_number: int
+    model: str
+    firmware: int
+    baudrate: int
+    protocol: int
+
+    def as_dict(self) -> dict:
+        return {"id": self.id, "model_number": self.model_number, "model": self.model, "firmware": self.firmware,
+                "baudrate": self.baudrate, "protocol": self.protocol}
+
+
+def _unsigned(value: int, size: int) -> int:
+    return int(value) & ((1 << (8 * size)) - 1)
+
+
+def _signed(value: int, size: int) -> int:
+    bits = 8 * size
+    value &= (1 << bits) - 1
+    return value - (1 << bits) if value & (1 << (bits - 1)) else value
+
+
+class DynamixelBus:
+    """One serial bus (a USB adapter, a ``robokin sim-bus`` link, or a ``robokinsim://`` URL).
+
+    ``retries`` is how many times a read or reliable write is repeated after a timeout or corrupt reply.
+    ``close()`` is idempotent; the bus is a context manager.
+    """
+
+    def __init__(self, port: str, baudrate: int = 1_000_000, protocol: int = 2, retries: int = 2) -> None:
+        if protocol not in (1, 2):
+            raise DriverError(f"protocol must be 1 or 2, got {protocol!r}")
+        if retries < 0:
+            raise DriverError(f"retries must be >= 0, got {retries}")
+        self.port_name = port
+        self.baudrate = int(baudrate)
+        self.protocol = protocol
+        self.retries = retries
+        self.models: dict[int, ModelSpec] = {}
+        self._port: URLPortHandler | None = None
+        self._ph = sdk.PacketHandler(float(protocol))
+
+    # ---------------------------------------------------------------------------------------------- lifecycle
+    def open(self) -> DynamixelBus:
+        """Open the port at the bus's baud rate. Raises :class:`PortError` with the reason."""
+        if self._port is not None:
+            return self
+        port = URLPortHandler(self.port_name)
+        try:
+            port.openPort()
+            if not port.setBaudRate(self.baudrate):
+                raise PortError(f"{self.port_name}: baud rate {self.baudrate} is not supported by dynamixel-sdk")
+        except (serial.SerialException, OSError) as exc:
+            raise PortError(f"cannot open {self.port_name}: {exc}") from None
+        self._port = port
+        return self
+
+    def close(self) -> None:
+        """Close the port (again: nothing happens)."""
+        port, self._port = self._port, None
+        if port is not None and port.ser is not None:
+            with contextlib.suppress(serial.SerialException, OSError):
+                port.closePort()
+
+    @property
+    def is_open(self) -> bool:
+        return self._port is not None
+
+    def __enter__(self) -> DynamixelBus:
+        return self.open()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def set_baudrate(self, baudrate: int) -> None:
+        """Talk at another baud rate from now on (the servos keep theirs)."""
+        port = self._require()
+        if not port.setBaudRate(int(baudrate)):
+            raise PortError(f"{self.port_name}: baud rate {baudrate} is not supported by dynamixel-sdk")
+        self.baudrate = int(baudrate)
+
+    def _require(self) -> URLPortHandler:
+        if self._port is None:
+            raise PortError(f"{self.port_name}: the bus is not open (use it as a context manager or call open())")
+        return self._port
+
+    # ---------------------------------------------------------------------------------------------- errors
+    def _check(self, result: int, error: int, servo_id: int, what: str, register: str | None = None) -> None:
+        """Turn the SDK's (result, error) into a typed exception."""
+        where = f"servo {servo_id}" + (f", {register}" if register else "")
+        if result == sdk.COMM_RX_TIMEOUT:
+            raise NoReplyError(f"{where}: no status packet ({what}); is it powered, at {self.baudrate} bit/s, "
+                               f"protocol {self.protocol}?", servo_id, register)
+        if result == sdk.COMM_RX_CORRUPT:
+            raise CorruptReplyError(f"{where}: corrupt status packet ({what})", servo_id, register)
+        if result != sdk.COMM_SUCCESS:
+            raise CommunicationError(f"{where}: {self._ph.getTxRxResult(result)} ({what})", servo_id, register)
+        if not error:
+            return
+        if self.protocol == 1:
+            names = [n for bit, n in P1_ERRORS.items() if error & (1 << bit)]
+            if error & 0x20 or error & 0x04 or error & 0x01:
+                raise HardwareAlertError(f"{where}: hardware alarm ({', '.join(names)}); power-cycle or reset "
+                                         f"the servo", servo_id, error, names)
+            raise StatusError(f"{where}: {', '.join(names)} error ({what})", servo_id, error, register)
+        if error & 0x80:
+            status = self._hardware_error_status(servo_id)
+            conditions = decode_hardware_error(status) if status is not None else []
+            detail = ", ".join(conditions) if conditions else "Hardware Error Status unreadable"
+            raise HardwareAlertError(f"{where}: hardware alert ({detail}); torque is off until "
+                                     f"'robokin servo PORT {servo_id} reboot'", servo_id, status, conditions)
+        code = error & 0x7F
+        raise StatusError(f"{where}: {RESULT_ERRORS.get(code, f'error {code}')} ({what})", servo_id, code, register)
+
+    def _hardware_error_status(self, servo_id: int) -> int | None:
+        spec = self.model_of(servo_id).registers.get(Register.HARDWARE_ERROR_STATUS)
+        if spec is None:
+            return None
+        value, result, _ = self._ph.read1ByteTxRx(self._require(), servo_id, spec.address)
+        return value if result == sdk.COMM_SUCCESS else None
+
+    def _retry(self, fn, *args):
+        for attempt in range(self.retries + 1):
+            try:
+                return fn(*args)
+            except (NoReplyError, CorruptReplyError):
+                if attempt == self.retries:
+                    raise
+        raise AssertionError("unreachable")
+
+    # ---------------------------------------------------------------------------------------------- models
+    def model_of(self, servo_id: int) -> ModelSpec:
+        """The model at ``servo_id`` (from :meth:`connect`, :meth:`set_model` or a ping)."""
+        if servo_id not in self.models:
+            number, _ = self.ping(servo_id)
+            spec = MODELS_BY_NUMBER.get(number)
+            if spec is None:
+                raise RegisterError(f"servo {servo_id}: model number {number} has no control table here")
+            self.models[servo_id] = spec
+        return self.models[servo_id]
+
+    def set_model(self, servo_id: int, model_name: str) -> None:
+        self.models[servo_id] = model(model_name)
+
+    def _spec(self, servo_id: int, register: Register | str) -> RegisterSpec:
+        return self.model_of(servo_id).reg(register)
+
+    # ---------------------------------------------------------------------------------------------- instructions
+    def ping(self, servo_id: int) -> tuple[int, int]:
+        """(model number, firmware version) of ``servo_id``."""
+        port = self._require()
+
+        def once() -> tuple[int, int]:
+            number, result, error = self._ph.ping(port, servo_id)
+            self._check(result, error & 0x7F if self.protocol == 2 else error, servo_id, "ping")
+            firmware = 0
+            if self.protocol == 2:
+                fw, r2, _ = self._ph.read1ByteTxRx(port, servo_id, 6)
+                firmware = fw if r2 == sdk.COMM_SUCCESS else 0
+            else:
+                fw, r2, _ = self._ph.read1ByteTxRx(port, servo_id, 2)
+                firmware = fw if r2 == sdk.COMM_SUCCESS else 0
+            return number, firmware
+
+        return self._retry(once)
+
+    def scan(self, ids: Iterable[int] | None = None, all_baudrates: bool = False,
+             progress=None) -> list[ScanHit]:
+        """Every servo that answers: a broadcast ping on Protocol 2.0, id by id on 1.0 (``ids``, default all).
+        With ``all_baudrates`` each of :data:`SCAN_BAUDRATES` is tried; the bus returns to its own rate."""
+        port = self._require()
+        rates = SCAN_BAUDRATES if all_baudrates else (self.baudrate,)
+        own = self.baudrate
+        hits: list[ScanHit] = []
+        try:
+            for rate in rates:
+                if rate != self.baudrate:
+                    self.set_baudrate(rate)
+                if progress:
+                    progress(rate)
+                if self.protocol == 2:
+                    found, _ = self._ph.broadcastPing(port)
+                    for sid, (number, fw) in sorted(found.items()):
+                        name = MODELS_BY_NUMBER[number].name if number in MODELS_BY_NUMBER else "unknown"
+                        hits.append(ScanHit(sid, number, name, fw, rate, 2))
+                else:
+                    for sid in (ids if ids is not None else range(0, 253)):
+                        number, result, _error = self._ph.ping(port, sid)
+                        if result == sdk.COMM_SUCCESS:
+                            fw, r2, _ = self._ph.read1ByteTxRx(port, sid, 2)
+                            name = MODELS_BY_NUMBER[number].name if number in MODELS_BY_NUMBER else "unknown"
+                            hits.append(ScanHit(sid, number, name, fw if r2 == sdk.COMM_SUCCESS else 0, rate, 1))
+        finally:
+            if self.baudrate != own:
+                self.set_baudrate(own)
+        return hits
+
+    def connect(self, expected: Mapping[int, str]) -> dict[int, ModelSpec]:
+        """Check that every configured id answers with its configured model; one :class:`ServoMismatchError`
+        lists every missing and wrong id. Remembers the models for later calls."""
+        missing: list[int] = []
+        wrong: dict[int, tuple[str, str]] = {}
+        found: dict[int, ModelSpec] = {}
+        for sid, name in expected.items():
+            want = model(name)
+            try:
+                number, _ = self.ping(sid)
+            except (NoReplyError, CorruptReplyError):
+                missing.append(sid)
+                continue
+            if number != want.number:
+                have = MODELS_BY_NUMBER[number].name if number in MODELS_BY_NUMBER else f"model number {number}"
+                wrong[sid] = (want.name, have)
+                continue
+            found[sid] = want
+        if missing or wrong:
+            parts = []
+            if missing:
+                parts.append(f"no answer from id{'s' if len(missing) > 1 else ''} {', '.join(map(str, missing))}")
+            for sid, (want_name, have) in wrong.items():
+                parts.append(f"id {sid} is a {have}, configured as {want_name}")
+            raise ServoMismatchError(f"{self.port_name} at {self.baudrate} bit/s: " + "; ".join(parts),
+                                     missing, wrong)
+        self.models.update(found)
+        return found
+
+    def read(self, servo_id: int, register: Register | str) -> int:
+        """A register's raw value (signed where the item is)."""
+        spec = self._spec(servo_id, register)
+        port = self._require()
+        reader = {1: self._ph.read1ByteTxRx, 2: self._ph.read2ByteTxRx, 4: self._ph.read4ByteTxRx}[spec.size]
+
+        def once() -> int:
+            value, result, error = reader(port, servo_id, spec.address)
+            self._check(result, error, servo_id, "read", spec.register.value)
+            return _signed(value, spec.size) if spec.signed else value
+
+        return self._retry(once)
+
+    def read_si(self, servo_id: int, register: Register | str) -> float:
+        """A register in SI units (``raw · unit_si``; see the register's ``unit``)."""
+        spec = self._spec(servo_id, register)
+        return self.read(servo_id, register) * spec.unit_si
+
+    def _encode(self, servo_id: int, spec: RegisterSpec, value: int) -> int:
+        if not spec.writable:
+            raise RegisterError(f"servo {servo_id}: {spec.register.value} is read-only")
+        value = int(value)
+        if not spec.low <= value <= spec.high:
+            raise RegisterError(f"servo {servo_id}: {spec.register.value} = {value} is outside "
+                                f"[{spec.low}, {spec.high}]")
+        return _unsigned(value, spec.size)
+
+    def write(self, servo_id: int, register: Register | str, value: int) -> None:
+        """Reliable write (for configuration): waits for the status packet, raises on any error, retries."""
+        spec = self._spec(servo_id, register)
+        raw = self._encode(servo_id, spec, value)
+        port = self._require()
+        writer = {1: self._ph.write1ByteTxRx, 2: self._ph.write2ByteTxRx, 4: self._ph.write4ByteTxRx}[spec.size]
+
+        def once() -> None:
+            result, error = writer(port, servo_id, spec.address, raw)
+            self._check(result, error, servo_id, "write", spec.register.value)
+
+        self._retry(once)
+
+    def write_si(self, servo_id: int, register: Register | str, value_si: float) -> None:
+        spec = self._spec(servo_id, register)
+        self.write(servo_id, register, round(value_si / spec.unit_si))
+
+    def sync_write(self, register: Register | str, values: Mapping[int, int]) -> None:
+        """One SYNC_WRITE of ``register`` for several servos (fire-and-forget: no status packets)."""
+        if not values:
+            return
+        specs = {sid: self._spec(sid, register) for sid in values}
+        first = next(iter(specs.values()))
+        if any((s.address, s.size) != (first.address, first.size) for s in specs.values()):
+            raise RegisterError(f"{first.register.value} is not at one address on all of {sorted(values)}")
+        group = sdk.GroupSyncWrite(self._require(), self._ph, first.address, first.size)
+        for sid, value in values.items():
+            raw = self._encode(sid, specs[sid], value)
+            group.addParam(sid, list(raw.to_bytes(first.size, "little")))
+        result = group.txPacket()
+        if result != sdk.COMM_SUCCESS:
+            raise CommunicationError(f"sync write of {first.register.value}: {self._ph.getTxRxResult(result)}")
+
+    def sync_read(self, register: Register | str, ids: Iterable[int], fast: bool = False) -> dict[int, int]:
+        """One SYNC_READ (or FAST_SYNC_READ) of ``register`` → {id: value}. Protocol 2.0 only.
+
+        Sent with the SDK's ``syncReadTx`` and received with its ``readRx`` per servo (or ``fastSyncReadRx``),
+        rather than through ``GroupSyncRead``, which drops each servo's error byte: a hardware alert raised
+        mid-loop must not go unseen. Every reply is collected before the first failure is raised."""
+        ids = list(ids)
+        if self.protocol != 2:
+            raise DriverError("sync read needs Protocol 2.0; use bulk_read or read on Protocol 1.0")
+        if not ids:
+            return {}
+        specs = [self._spec(sid, register) for sid in ids]
+        first = specs[0]
+        if any((sp.address, sp.size) != (first.address, first.size) for sp in specs):
+            raise RegisterError(f"{first.register.value} is not at one address on all of {ids}")
+        port = self._require()
+        size = first.size
+        name = first.register.value
+
+        def decode(data) -> int:
+            return int.from_bytes(bytes(data[:size]), "little", signed=first.signed)
+
+        def once() -> dict[int, int]:
+            result = self._ph.syncReadTx(port, first.address, size, list(ids), len(ids), fast)
+            if result != sdk.COMM_SUCCESS:
+                raise CommunicationError(f"sync read of {name}: {self._ph.getTxRxResult(result)}")
+            out: dict[int, int] = {}
+            failures: list[tuple[int, int, int]] = []
+            if fast:
+                raw, result, _ = self._ph.fastSyncReadRx(port, sdk.BROADCAST_ID, (size + 4) * len(ids))
+                if result != sdk.COMM_SUCCESS:
+                    kind = NoReplyError if result == sdk.COMM_RX_TIMEOUT else CorruptReplyError
+                    raise kind(f"fast sync read of {name} from ids {ids}: {self._ph.getTxRxResult(result)} "
+                               "(one silent servo spoils the whole packet)", None, name)
+                for k, sid in enumerate(ids):
+                    block = raw[k * (size + 4):(k + 1) * (size + 4)]
+                    if len(block) < size + 4 or block[1] != sid:
+                        raise CorruptReplyError(f"servo {sid}, {name}: fast sync read reply out of order", sid, name)
+                    out[sid] = decode(block[2:])
+                    if block[0]:
+                        failures.append((sid, sdk.COMM_SUCCESS, block[0]))
+            else:
+                for sid in ids:
+                    data, result, error = self._ph.readRx(port, sid, size)
+                    if result == sdk.COMM_SUCCESS:
+                        out[sid] = decode(data)
+                    if result != sdk.COMM_SUCCESS or error:
+                        failures.append((sid, result, error))
+            for sid, result, error in failures:
+                self._check(result, error, sid, "fast sync read" if fast else "sync read", name)
+            return out
+
+        return self._retry(once)
+
+    def bulk_read(self, items: Iterable[tuple[int, Register | str]]) -> dict[tuple[int, Register], int]:
+        """One BULK_READ of possibly different registers on different servos → {(id, register): value}.
+        Sent with the SDK's ``GroupBulkRead``; replies read with ``readRx`` so error bytes are kept."""
+        items = list(items)
+        port = self._require()
+        group = sdk.GroupBulkRead(port, self._ph)
+        specs = []
+        for sid, register in items:
+            spec = self._spec(sid, register)
+            if not group.addParam(sid, spec.address, spec.size):
+                raise DriverError(f"bulk read: servo {sid} listed twice")
+            specs.append((sid, spec))
+
+        def once() -> dict[tuple[int, Register], int]:
+            result = group.txPacket()
+            if result != sdk.COMM_SUCCESS:
+                raise CommunicationError(f"bulk read: {self._ph.getTxRxResult(result)}")
+            out = {}
+            failures = []
+            for sid, spec in specs:
+                data, result, error = self._ph.readRx(port, sid, spec.size)
+                if result == sdk.COMM_SUCCESS:
+                    out[(sid, spec.register)] = int.from_bytes(bytes(data[:spec.size]), "little", signed=spec.signed)
+                if result != sdk.COMM_SUCCESS or error:
+                    failures.append((sid, result, error, spec.register.value))
+            for sid, result, error, name in failures:
+                self._check(result, error, sid, "bulk read", name)
+            return out
+
+        return self._retry(once)
+
+    def reboot(self, servo_id: int) -> None:
+        """REBOOT: clears a latched hardware error; torque comes back off."""
+        result, error = self._ph.reboot(self._require(), servo_id)
+        self._check(result, error & 0x7F, servo_id, "reboot")
+
+    def factory_reset(self, servo_id: int, keep_id: bool = True) -> None:
+        """FACTORY_RESET (keeping the id by default)."""
+        if self.protocol == 2:
+            result, error = self._ph.factoryReset(self._require(), servo_id, 0x01 if keep_id else 0xFF)
+        else:
+            result, error = self._ph.factoryReset(self._require(), servo_id)
+        self._check(result, error & 0x7F, servo_id, "factory reset")

@@ -1,0 +1,300 @@
+"""One simulated servo: a control-table memory with the model's defaults, the e-manual's write rules, and a
+motion model. Times are in seconds of the bus clock; positions in ticks.
+
+Write rules (ROBOTIS e-manual, Protocol 2.0 and X-series pages): read-only or undefined addresses and EEPROM
+items while torque is on give Access Error; values outside an item's range give Data Range Error; a Goal
+Position outside the position limits (position mode) gives Data Limit Error. Present Position reports
+``direction · actual + Homing Offset`` (Drive Mode bit 0 reverses the direction); Goal Position is read in
+the same frame. REBOOT clears torque and a latched hardware error.
+
+Motion: with torque on, the actual position moves toward the goal under Profile Velocity / Profile
+Acceleration (0 = the model's velocity limit / unlimited), inside the position limits. With torque off the
+shaft can be moved from outside (:meth:`SimServo.move_by_hand`), as calibration needs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from drivers.control_table import Access, Area, ModelSpec, Register, RegisterSpec
+
+ERR_RESULT_FAIL, ERR_INSTRUCTION, ERR_CRC, ERR_DATA_RANGE, ERR_DATA_LENGTH, ERR_DATA_LIMIT, ERR_ACCESS = range(1, 8)
+ALERT = 0x80
+HW_INPUT_VOLTAGE, HW_OVERHEATING, HW_ENCODER, HW_ELECTRICAL_SHOCK, HW_OVERLOAD = 0x01, 0x04, 0x08, 0x10, 0x20
+
+# Protocol 1.0 status bits
+P1_ANGLE_LIMIT, P1_RANGE, P1_CHECKSUM, P1_OVERLOAD, P1_INSTRUCTION = 0x02, 0x08, 0x10, 0x20, 0x40
+
+_SUBSTEP_S = 1e-3
+
+
+@dataclass
+class MotionState:
+    """The shaft: actual position (ticks, before homing offset and direction) and velocity (ticks/s)."""
+
+    position: float
+    velocity: float = 0.0
+
+
+class SimServo:
+    """A servo of ``model`` with ``servo_id``; ``position_ticks`` is where its shaft starts (default: centre)."""
+
+    def __init__(self, model: ModelSpec, servo_id: int, position_ticks: float | None = None) -> None:
+        self.model = model
+        self.p1 = model.protocol == 1
+        size = max(s.address + s.size for s in model.registers.values())
+        self.mem = bytearray(size)
+        self._by_address: dict[int, RegisterSpec] = {s.address: s for s in model.registers.values()}
+        self.factory_reset()
+        self.set(Register.ID, servo_id)
+        self.motion = MotionState(float(model.center_tick if position_ticks is None else position_ticks))
+        self.registered: tuple[int, bytes] | None = None
+        self.time_s = 0.0
+        self.load_ticks_s2: float = 0.0
+        # at power-up the goal is where the shaft is (so enabling torque does not move it)
+        self.set(Register.GOAL_POSITION, round(self.reported(self.motion.position)))
+        self._sync_present()
+
+    # ---------------------------------------------------------------------------------------------- memory
+    def factory_reset(self, keep_id: bool = False, keep_baud: bool = False) -> None:
+        """All items to the model's initial values (FACTORY_RESET / RESET), optionally keeping ID and baud."""
+        old_id = self.get(Register.ID) if keep_id else None
+        old_baud = self.get(Register.BAUD_RATE) if keep_baud else None
+        for spec in self.model.registers.values():
+            self._store(spec, spec.default)
+        if old_id is not None:
+            self.set(Register.ID, old_id)
+        if old_baud is not None:
+            self.set(Register.BAUD_RATE, old_baud)
+
+    def _store(self, spec: RegisterSpec, value: int) -> None:
+        mask = (1 << (8 * spec.size)) - 1
+        self.mem[spec.address:spec.address + spec.size] = (int(value) & mask).to_bytes(spec.size, "little")
+
+    def get(self, register: Register) -> int:
+        """The value of a register (signed where the item is)."""
+        spec = self.model.reg(register)
+        raw = bytes(self.mem[spec.address:spec.address + spec.size])
+        return int.from_bytes(raw, "little", signed=spec.signed)
+
+    def set(self, register: Register, value: int) -> None:
+        """Store a value without any checks (the servo's own updates, and tests arranging a state)."""
+        self._store(self.model.reg(register), value)
+
+    def has(self, register: Register) -> bool:
+        return self.model.has(register)
+
+    @property
+    def servo_id(self) -> int:
+        return self.get(Register.ID)
+
+    @property
+    def torque_on(self) -> bool:
+        return self.get(Register.TORQUE_ENABLE) == 1
+
+    @property
+    def hardware_error(self) -> int:
+        return self.get(Register.HARDWARE_ERROR_STATUS) if self.has(Register.HARDWARE_ERROR_STATUS) else 0
+
+    def read(self, address: int, length: int) -> tuple[int, bytes]:
+        """(error, data) for a READ of ``length`` bytes at ``address``; gaps inside the table read as zero."""
+        if length < 1 or address not in self._by_address or address + length > len(self.mem):
+            return self._err(ERR_ACCESS, P1_RANGE), b""
+        self._sync_present()
+        return 0, bytes(self.mem[address:address + length])
+
+    def write(self, address: int, data: bytes, check_only: bool = False) -> int:
+        """Apply a WRITE (or check it, for REG_WRITE); returns the status error code (0 = done)."""
+        specs = []
+        pos = address
+        end = address + len(data)
+        while pos < end:
+            spec = self._by_address.get(pos)
+            if spec is None or pos + spec.size > end:
+                return self._err(ERR_ACCESS, P1_RANGE)
+            specs.append(spec)
+            pos += spec.size
+        if not specs:
+            return self._err(ERR_DATA_LENGTH, P1_RANGE)
+        values = []
+        for spec in specs:
+            off = spec.address - address
+            raw = bytes(data[off:off + spec.size])
+            value = int.from_bytes(raw, "little", signed=spec.signed)
+            if spec.access is not Access.READ_WRITE:
+                return self._err(ERR_ACCESS, P1_RANGE)
+            if spec.area is Area.EEPROM and self.torque_on:
+                return self._err(ERR_ACCESS, P1_RANGE)
+            if not spec.low <= value <= spec.high:
+                return self._err(ERR_DATA_RANGE, P1_RANGE)
+            limit_error = self._check_limits(spec.register, value)
+            if limit_error:
+                return limit_error
+            values.append((spec, value))
+        if check_only:
+            return 0
+        for spec, value in values:
+            self._apply(spec, value)
+        return 0
+
+    def _err(self, p2_code: int, p1_bit: int) -> int:
+        return p1_bit if self.p1 else p2_code
+
+    def _check_limits(self, register: Register, value: int) -> int:
+        in_position_mode = not self.p1 and self.get(Register.OPERATING_MODE) == 3
+        if register is Register.GOAL_POSITION and in_position_mode and \
+                not self.get(Register.MIN_POSITION_LIMIT) <= value <= self.get(Register.MAX_POSITION_LIMIT):
+            return ERR_DATA_LIMIT
+        if register is Register.GOAL_POSITION and self.p1:
+            lo, hi = self.get(Register.CW_ANGLE_LIMIT), self.get(Register.CCW_ANGLE_LIMIT)
+            if not lo <= value <= hi:
+                return P1_ANGLE_LIMIT
+        if register is Register.OPERATING_MODE and value not in self.model.operating_modes:
+            return ERR_DATA_RANGE
+        return 0
+
+    def _apply(self, spec: RegisterSpec, value: int) -> None:
+        was_on = self.torque_on
+        if spec.register is Register.TORQUE_ENABLE and value == 1 and self.hardware_error:
+            return  # a latched shutdown keeps torque off until REBOOT
+        self._store(spec, value)
+        if spec.register is Register.TORQUE_ENABLE and value == 1 and not was_on:
+            self.motion.velocity = 0.0
+
+    # ---------------------------------------------------------------------------------------------- frames
+    def _direction(self) -> float:
+        if self.p1 or not self.has(Register.DRIVE_MODE):
+            return 1.0
+        return -1.0 if self.get(Register.DRIVE_MODE) & 1 else 1.0
+
+    def _offset(self) -> int:
+        return self.get(Register.HOMING_OFFSET) if self.has(Register.HOMING_OFFSET) else 0
+
+    def reported(self, actual: float) -> float:
+        """Actual shaft ticks → the Present Position frame."""
+        return self._direction() * actual + self._offset()
+
+    def actual(self, reported: float) -> float:
+        """Present Position frame → actual shaft ticks."""
+        return self._direction() * (reported - self._offset())
+
+    # ---------------------------------------------------------------------------------------------- motion
+    def advance_to(self, t_s: float) -> None:
+        """Run the motion model up to bus time ``t_s``."""
+        dt = t_s - self.time_s
+        if dt <= 0:
+            return
+        self.time_s = t_s
+        steps = min(math.ceil(dt / _SUBSTEP_S), 100_000)
+        h = dt / steps
+        for _ in range(steps):
+            self._step(h)
+        self._sync_present()
+
+    def _limits_actual(self) -> tuple[float, float]:
+        if self.p1:
+            return float(self.get(Register.CW_ANGLE_LIMIT)), float(self.get(Register.CCW_ANGLE_LIMIT))
+        if self.get(Register.OPERATING_MODE) == 4:
+            return -1e12, 1e12
+        a = self.actual(self.get(Register.MIN_POSITION_LIMIT))
+        b = self.actual(self.get(Register.MAX_POSITION_LIMIT))
+        return min(a, b), max(a, b)
+
+    def _speed_limits(self) -> tuple[float, float]:
+        """(max speed ticks/s, max acceleration ticks/s², inf = none) from the profile registers."""
+        tpr = self.model.ticks_per_rev
+        if self.p1:
+            raw = self.get(Register.MOVING_SPEED) & 0x3FF
+            v = (raw if raw else 1023) * 0.111 / 60.0 * tpr
+            return v, math.inf
+        vlim = self.get(Register.VELOCITY_LIMIT) or 1023
+        prof_v = self.get(Register.PROFILE_VELOCITY)
+        v_raw = min(prof_v, vlim) if prof_v else vlim
+        v = v_raw * 0.229 / 60.0 * tpr
+        a_raw = self.get(Register.PROFILE_ACCELERATION)
+        a = a_raw * 214.577 / 3600.0 * tpr if a_raw else math.inf
+        return v, a
+
+    def _step(self, h: float) -> None:
+        m = self.motion
+        if not self.torque_on:
+            m.velocity = 0.0
+            return
+        lo, hi = self._limits_actual()
+        target = min(max(self.actual(self.get(Register.GOAL_POSITION)), lo), hi)
+        v_max, a_max = self._speed_limits()
+        err = target - m.position
+        if abs(err) < 1e-9 and abs(m.velocity) < 1e-9:
+            m.velocity = 0.0
+            return
+        # the speed that still allows stopping at the target, capped by the profile velocity
+        v_stop = math.sqrt(2 * a_max * abs(err)) if math.isfinite(a_max) else math.inf
+        v_des = math.copysign(min(v_max, v_stop, abs(err) / h), err)
+        dv = v_des - m.velocity
+        if math.isfinite(a_max):
+            dv = max(-a_max * h, min(a_max * h, dv))
+        accel = dv / h
+        m.velocity += dv
+        m.position += m.velocity * h
+        if (err > 0 and m.position > target) or (err < 0 and m.position < target):
+            m.position, m.velocity = target, 0.0
+        m.position = min(max(m.position, lo), hi)
+        self.load_ticks_s2 = accel
+
+    def move_by_hand(self, delta_ticks: float) -> None:
+        """Turn the shaft from outside. Ignored while torque holds it."""
+        if not self.torque_on:
+            self.motion.position += delta_ticks
+            self._sync_present()
+
+    def _sync_present(self) -> None:
+        m = self.motion
+        if self.p1:
+            self.set(Register.PRESENT_POSITION, round(min(max(m.position, 0), 1023)))
+            speed = int(min(1023, abs(m.velocity) / (0.111 / 60.0 * self.model.ticks_per_rev)))
+            self.set(Register.PRESENT_SPEED, speed | (0x400 if m.velocity < 0 else 0))
+            self.set(Register.MOVING, int(abs(m.velocity) > 1e-6))
+            return
+        self.set(Register.PRESENT_POSITION, round(self.reported(m.position)))
+        vel_raw = self._direction() * m.velocity / (0.229 / 60.0 * self.model.ticks_per_rev)
+        self.set(Register.PRESENT_VELOCITY, round(vel_raw))
+        goal_gap = abs(self.actual(self.get(Register.GOAL_POSITION)) - m.position)
+        moving = self.torque_on and (abs(vel_raw) > self.get(Register.MOVING_THRESHOLD) or goal_gap > 0.5)
+        self.set(Register.MOVING, int(moving))
+        if self.has(Register.PRESENT_CURRENT):
+            # a plausible current: holding plus a term from the acceleration (raw units of the model)
+            cur = 0 if not self.torque_on else round(20 + 0.002 * self.load_ticks_s2)
+            self.set(Register.PRESENT_CURRENT, max(-32768, min(32767, cur)))
+        self.set(Register.REALTIME_TICK, int(self.time_s * 1000) % 32768)
+
+    # ---------------------------------------------------------------------------------------------- faults
+    def trip(self, condition: int = HW_OVERLOAD) -> None:
+        """Latch a hardware error (default overload): torque drops until REBOOT, as the e-manual says."""
+        if self.p1:
+            self.set(Register.TORQUE_ENABLE, 0)
+            self._p1_alarm = condition
+            return
+        self.set(Register.HARDWARE_ERROR_STATUS, self.hardware_error | condition)
+        self.set(Register.TORQUE_ENABLE, 0)
+        self.motion.velocity = 0.0
+
+    def reboot(self) -> None:
+        """REBOOT: RAM to defaults (torque off, latched errors cleared); EEPROM kept."""
+        for spec in self.model.registers.values():
+            if spec.area is Area.RAM and spec.access is Access.READ_WRITE:
+                self._store(spec, spec.default)
+        if self.has(Register.HARDWARE_ERROR_STATUS):
+            self.set(Register.HARDWARE_ERROR_STATUS, 0)
+        self._p1_alarm = 0
+        self.motion.velocity = 0.0
+        self.set(Register.GOAL_POSITION, round(self.reported(self.motion.position)))
+        self._sync_present()
+
+    _p1_alarm = 0
+
+    def status_error_bits(self) -> int:
+        """The bits every status packet carries: the alert bit (P2) or the alarm bits (P1)."""
+        if self.p1:
+            return self._p1_alarm
+        return ALERT if self.hardware_error else 0
