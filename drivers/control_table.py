@@ -103,7 +103,7 @@ class Register(str, Enum):
             import difflib
 
             close = difflib.get_close_matches(key, [r.value for r in cls], n=3)
-            hint = f"; did you mean {', '.join(close)}?" if close else ""
+            hint = f"; did you mean {', '.join(close)}?" if close else " (the registers are listed in 'robokin servo --help')"
             raise RegisterError(f"unknown register {name!r}{hint}") from None
 
 
@@ -405,10 +405,33 @@ def _build_ax(name: str, number: int, max_speed: int) -> ModelSpec:
                      source=f"ROBOTIS e-manual, {name} control table (max speed {max_speed} raw)")
 
 
+def _build_mx_p1(name: str, number: int) -> ModelSpec:
+    """MX series on Protocol 1.0: the AX layout with a 12-bit position, PID gains instead of compliance
+    (26 D, 27 I, 28 P) and Goal Acceleration at 73 (ROBOTIS e-manual, MX-28 (Protocol 1.0))."""
+    ax = _build_ax(name, number, 1023)
+    R = Register
+    regs = dict(ax.registers)
+    for r in (R.CW_COMPLIANCE_MARGIN, R.CCW_COMPLIANCE_MARGIN, R.CW_COMPLIANCE_SLOPE, R.CCW_COMPLIANCE_SLOPE):
+        regs.pop(r)
+    deg = 2 * math.pi / 4096
+    regs[R.POSITION_D_GAIN] = RegisterSpec(R.POSITION_D_GAIN, 26, 1, Access.READ_WRITE, Area.RAM, 0, 0, 254)
+    regs[R.POSITION_I_GAIN] = RegisterSpec(R.POSITION_I_GAIN, 27, 1, Access.READ_WRITE, Area.RAM, 0, 0, 254)
+    regs[R.POSITION_P_GAIN] = RegisterSpec(R.POSITION_P_GAIN, 28, 1, Access.READ_WRITE, Area.RAM, 32, 0, 254)
+    regs[R.PROFILE_ACCELERATION] = RegisterSpec(R.PROFILE_ACCELERATION, 73, 1, Access.READ_WRITE, Area.RAM,
+                                                0, 0, 254, False, "rad/s^2", math.radians(8.583))
+    for r, a in ((R.CW_ANGLE_LIMIT, 6), (R.CCW_ANGLE_LIMIT, 8), (R.GOAL_POSITION, 30), (R.PRESENT_POSITION, 36)):
+        old = regs[r]
+        default = 4095 if r is R.CCW_ANGLE_LIMIT else old.default
+        regs[r] = RegisterSpec(r, a, 2, old.access, old.area, default, 0, 4095, False, "rad", deg)
+    return ModelSpec(name=name, number=number, protocol=1, ticks_per_rev=4096, center_tick=2048, max_tick=4095,
+                     registers=regs, operating_modes=(3,), source=f"ROBOTIS e-manual, {name} control table")
+
+
 def _build_all() -> dict[str, ModelSpec]:
     models = {name: _build_x(name) for name in _X_MODELS}
     models["AX-12A"] = _build_ax("AX-12A", 12, 1023)
     models["AX-18A"] = _build_ax("AX-18A", 18, 1023)
+    models["MX-28-P1"] = _build_mx_p1("MX-28-P1", 29)
     return models
 
 

@@ -17,8 +17,10 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from drivers.errors import DriverError
 from robokin import __version__
 from robokin.arm import Arm, load_arm
+from robokin.cli_bus import BusCliError, add_bus_verbs, exit_code
 from robokin.errors import ConfigError, JointValueError, RobokinError, TargetError
 from robokin.ik.result import IKOptions, Solver
 from robokin.transforms import pose_from_xyz_rpy, rpy_from_rotation
@@ -269,6 +271,9 @@ def build_parser() -> _Parser:
                "  robokin check configs/openmanipulator_x.yaml\n"
                "  robokin fk configs/openmanipulator_x.yaml 0 0 0 0\n"
                "  robokin ik configs/openmanipulator_x.yaml 200 0 100 --json\n"
+               "  robokin sim-bus configs/openmanipulator_x.yaml --link /tmp/omx &   # a simulated arm\n"
+               "  robokin scan --port /tmp/omx --json\n"
+               "  robokin servo /tmp/omx 11 get present_position\n"
                "Exit codes: 0 ok, 1 not achievable (e.g. unreachable target), 2 bad input.",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--version", action="version", version=f"robokin {__version__}")
@@ -315,6 +320,7 @@ def build_parser() -> _Parser:
     i.add_argument("--json", action="store_true",
                    help='print {"success", "joints", "position_error", "orientation_error", "position", …}')
     i.set_defaults(func=cmd_ik)
+    add_bus_verbs(sub)
     return p
 
 
@@ -342,6 +348,12 @@ def run(argv: Sequence[str] | None = None) -> int:
     except RobokinError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    except BusCliError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return exc.code
+    except DriverError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return exit_code(exc)
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130

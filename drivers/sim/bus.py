@@ -116,6 +116,8 @@ class SimBus:
         self.faults = faults or Faults()
         self.wire_timing = wire_timing
         self.log: deque[Instruction] = deque(maxlen=log_size)
+        self.wire: deque[tuple[str, bytes]] = deque(maxlen=log_size)
+        """Raw bytes as they crossed the wire: ("in", host → servos) and ("out", servos → host)."""
         self.lock = threading.RLock()
         self._rx = bytearray()
         self._rng = random.Random(self.faults.seed)
@@ -148,11 +150,14 @@ class SimBus:
             byte_s = 10.0 / baudrate
             t = now + len(data) * byte_s if self.wire_timing else now
             self._rx += data
+            self.wire.append(("in", bytes(data)))
             out: list[tuple[float, bytes]] = []
             frames = self._frames2() if self.protocol == 2 else self._frames1()
             for frame in frames:
                 for servo, reply in self._dispatch(frame, baudrate):
                     t = self._emit(out, servo, reply, t, byte_s)
+            for _, chunk in out:
+                self.wire.append(("out", chunk))
             return out
 
     def _emit(self, out: list, servo: SimServo | None, reply: bytes, t: float, byte_s: float) -> float:

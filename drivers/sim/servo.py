@@ -208,6 +208,7 @@ class SimServo:
             raw = self.get(Register.MOVING_SPEED) & 0x3FF
             v = (raw if raw else 1023) * 0.111 / 60.0 * tpr
             return v, math.inf
+        # (the MX in Protocol 1.0 falls in the branch above: same Moving Speed register)
         vlim = self.get(Register.VELOCITY_LIMIT) or 1023
         prof_v = self.get(Register.PROFILE_VELOCITY)
         v_raw = min(prof_v, vlim) if prof_v else vlim

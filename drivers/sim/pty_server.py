@@ -1,0 +1,73 @@
+"""Serve a :class:`SimBus` on a pseudo-terminal, with a symlink that any Dynamixel client opens like a USB
+adapter. Servo state lives in the bus, so it survives clients disconnecting and reconnecting."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import select
+import termios
+import threading
+import time
+import tty
+
+from drivers.sim.bus import SimBus
+
+_SPEEDS = {getattr(termios, name): int(name[1:]) for name in dir(termios)
+           if name.startswith("B") and name[1:].isdigit()}
+
+
+class PtyServer:
+    """``link`` → the pty slave; :meth:`serve_forever` answers until :meth:`stop`."""
+
+    def __init__(self, bus: SimBus, link: str, default_baudrate: int = 1_000_000) -> None:
+        self.bus = bus
+        self.link = os.path.abspath(link)
+        self.default_baudrate = default_baudrate
+        self._stop = threading.Event()
+        self.master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        self.slave_name = os.ttyname(self._slave)
+        if os.path.lexists(self.link):
+            if not os.path.islink(self.link):
+                self.close()
+                raise FileExistsError(f"{self.link} exists and is not a symlink; not replacing it")
+            os.unlink(self.link)
+        os.symlink(self.slave_name, self.link)
+
+    def baudrate(self) -> int:
+        """The rate the client set on its side of the pty (the simulated servos listen for theirs)."""
+        try:
+            speed = termios.tcgetattr(self._slave)[5]
+        except termios.error:
+            return self.default_baudrate
+        return _SPEEDS.get(speed, self.default_baudrate) or self.default_baudrate
+
+    def serve_forever(self) -> None:
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self.master], [], [], 0.05)
+            if not ready:
+                continue
+            try:
+                data = os.read(self.master, 4096)
+            except OSError:
+                time.sleep(0.01)
+                continue
+            if not data:
+                continue
+            for t, chunk in self.bus.feed(data, self.baudrate()):
+                wait = t - self.bus.clock.now()
+                if self.bus.wire_timing and wait > 0:
+                    time.sleep(wait)
+                os.write(self.master, chunk)
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            if os.path.islink(self.link) and os.readlink(self.link) == self.slave_name:
+                os.unlink(self.link)
+        for fd in (self.master, self._slave):
+            with contextlib.suppress(OSError):
+                os.close(fd)

@@ -1,0 +1,73 @@
+"""A simulated bus built from an arm config: one simulated servo per configured joint servo, listening at
+the config's baud rate and protocol (a real arm's servos are set up that way before use)."""
+
+from __future__ import annotations
+
+from drivers.control_table import Register, model
+from drivers.sim import Faults, SimBus, SimServo
+from drivers.sim.bus import Clock, baud_register_value
+from robokin.errors import ConfigError
+from robokin.spec import ArmSpec
+
+DEFAULT_BAUDRATE = 1_000_000
+
+
+def bus_settings(spec: ArmSpec) -> tuple[int, int]:
+    """(baud rate, protocol) of the arm's bus: the config's, else 1 Mbps and the servos' own protocol."""
+    servos = [j.servo for j in spec.joints if j.servo is not None]
+    protocol = spec.bus.protocol or (model(servos[0].model).protocol if servos else 2)
+    return spec.bus.baudrate or DEFAULT_BAUDRATE, protocol
+
+
+def sim_bus_for(spec: ArmSpec, faults: Faults | None = None, clock: Clock | None = None,
+                wire_timing: bool = False) -> SimBus:
+    """A :class:`SimBus` with the arm's servos (ids and models from the config), shafts at their zero ticks."""
+    baudrate, protocol = bus_settings(spec)
+    servos = []
+    for i, joint in enumerate(spec.joints):
+        if joint.servo is None:
+            continue
+        try:
+            m = model(joint.servo.model)
+        except Exception as exc:
+            raise ConfigError(str(exc), path=spec.path, key=f"joints[{i}].servo.model") from None
+        if m.protocol != protocol:
+            raise ConfigError(f"{m.name} speaks Protocol {m.protocol}.0, the bus is set to {protocol}",
+                              path=spec.path, key=f"joints[{i}].servo.model")
+        s = SimServo(m, joint.servo.id, position_ticks=joint.servo.zero_tick)
+        s.set(Register.BAUD_RATE, baud_register_value(s, baudrate))
+        servos.append(s)
+    if not servos:
+        raise ConfigError("no joint has a servo: nothing to simulate", path=spec.path, key="joints")
+    return SimBus(servos, protocol=protocol, clock=clock, faults=faults, wire_timing=wire_timing)
+
+
+def parse_faults(text: str | None) -> Faults:
+    """``silent=12+13,drop=0.1,corrupt=0.05,garbage=0.02,delay=0.005,seed=1`` → :class:`Faults`."""
+    f = Faults()
+    if not text:
+        return f
+    for item in text.split(","):
+        key, _, value = item.partition("=")
+        key = key.strip()
+        try:
+            if key == "silent":
+                f.silent = {int(v) for v in value.split("+") if v}
+            elif key in ("drop", "corrupt", "garbage"):
+                p = float(value)
+                if not 0 <= p <= 1:
+                    raise ValueError
+                setattr(f, key, p)
+            elif key == "delay":
+                f.delay_s = float(value)
+            elif key == "seed":
+                f.seed = int(value)
+            else:
+                raise KeyError(key)
+        except KeyError:
+            raise ValueError(f"unknown fault {key!r}; choose from silent, drop, corrupt, garbage, delay, seed") \
+                from None
+        except ValueError:
+            raise ValueError(f"bad value in fault {item!r} (silent=ID+ID, drop/corrupt/garbage=0..1, "
+                             "delay=SECONDS, seed=N)") from None
+    return f
