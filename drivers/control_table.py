@@ -103,7 +103,8 @@ class Register(str, Enum):
             import difflib
 
             close = difflib.get_close_matches(key, [r.value for r in cls], n=3)
-            hint = f"; did you mean {', '.join(close)}?" if close else " (the registers are listed in 'robokin servo --help')"
+            hint = f"; did you mean {', '.join(close)}?" if close else \
+                " (the registers are listed in 'robokin servo --help')"
             raise RegisterError(f"unknown register {name!r}{hint}") from None
 
 

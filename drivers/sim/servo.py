@@ -252,7 +252,7 @@ class SimServo:
     def _sync_present(self) -> None:
         m = self.motion
         if self.p1:
-            self.set(Register.PRESENT_POSITION, round(min(max(m.position, 0), 1023)))
+            self.set(Register.PRESENT_POSITION, round(min(max(m.position, 0), self.model.max_tick)))
             speed = int(min(1023, abs(m.velocity) / (0.111 / 60.0 * self.model.ticks_per_rev)))
             self.set(Register.PRESENT_SPEED, speed | (0x400 if m.velocity < 0 else 0))
             self.set(Register.MOVING, int(abs(m.velocity) > 1e-6))
