@@ -399,7 +399,13 @@ class DynamixelBus:
             specs.append((sid, spec))
 
         def once() -> dict[tuple[int, Register], int]:
-            result = group.txPacket()
+            if self.protocol == 1:
+                # SDK 4.1's GroupBulkRead.txPacket calls Protocol 1.0's bulkReadTx with one argument too
+                # many; its parameters are [length, id, address] per servo
+                param = [b for sid, spec in specs for b in (spec.size, sid, spec.address)]
+                result = self._ph.bulkReadTx(port, param, len(param))
+            else:
+                result = group.txPacket()
             if result != sdk.COMM_SUCCESS:
                 raise CommunicationError(f"bulk read: {self._ph.getTxRxResult(result)}")
             out = {}

@@ -390,8 +390,9 @@ def _read(bus: SimBus, sid: int, params: bytes, targets: list[SimServo], _all: l
 def _write(bus: SimBus, sid: int, params: bytes, targets: list[SimServo], _all: list[SimServo]) -> Replies:
     out = []
     for s in targets:
+        level = _level(s)  # a write that changes Status Return Level is answered as the old level says
         err = s.write(params[0] | params[1] << 8, params[2:]) if len(params) > 2 else ERR_DATA_LENGTH
-        if sid != proto.BROADCAST and _level(s) == 2:
+        if sid != proto.BROADCAST and level == 2:
             out.append(_status_ok(s, err))
     return out
 

@@ -1,0 +1,62 @@
+"""Helpers for bus tests: a simulated bus wired to the unchanged dynamixel-sdk through ``robokinsim://``."""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import dynamixel_sdk as sdk
+
+from drivers.bus import DynamixelBus
+from drivers.control_table import Register, model
+from drivers.sim import Faults, SimBus, SimServo
+from drivers.sim.bus import Clock, baud_register_value
+from drivers.sim.port import URLPortHandler, register, unregister
+
+_names = itertools.count()
+
+
+def make_servos(model_name: str, ids, baudrate: int = 1_000_000) -> list[SimServo]:
+    out = []
+    for i in ids:
+        s = SimServo(model(model_name), i)
+        s.set(Register.BAUD_RATE, baud_register_value(s, baudrate))
+        out.append(s)
+    return out
+
+
+@contextmanager
+def sim_url(servos: list[SimServo], protocol: int = 2, faults: Faults | None = None, wire_timing: bool = False,
+            clock: Clock | None = None) -> Iterator[tuple[SimBus, str]]:
+    """A registered simulated bus (manual clock unless given) and its URL."""
+    bus = SimBus(servos, protocol=protocol, faults=faults, wire_timing=wire_timing,
+                 clock=clock if clock is not None else Clock(None))
+    name = f"test{next(_names)}"
+    url = register(name, bus)
+    try:
+        yield bus, url
+    finally:
+        unregister(name)
+
+
+@contextmanager
+def sdk_port(url: str, baudrate: int = 1_000_000) -> Iterator[URLPortHandler]:
+    """The SDK's PortHandler (URL-capable subclass) opened on ``url``."""
+    port = URLPortHandler(url)
+    assert port.openPort() and port.setBaudRate(baudrate)
+    try:
+        yield port
+    finally:
+        port.closePort()
+
+
+@contextmanager
+def host_bus(servos: list[SimServo], protocol: int = 2, faults: Faults | None = None, baudrate: int = 1_000_000,
+             retries: int = 0) -> Iterator[tuple[SimBus, DynamixelBus]]:
+    with sim_url(servos, protocol, faults) as (sim, url), DynamixelBus(url, baudrate, protocol, retries) as bus:
+        yield sim, bus
+
+
+def packet_handler(protocol: int = 2) -> sdk.PacketHandler:
+    return sdk.PacketHandler(float(protocol))
