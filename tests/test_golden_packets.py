@@ -44,7 +44,7 @@ def test_broadcast_ping_bytes():
     with sim_url(xm430_w210()) as (sim, url), sdk_port(url) as port:
         found, result = packet_handler().broadcastPing(port)
         assert result == sdk.COMM_SUCCESS and found == {1: [1030, 38]}
-        assert [b for d, b in sim.wire if d == "in"][0] == h("FF FF FD 00 FE 03 00 01 31 42")
+        assert next(b for d, b in sim.wire if d == "in") == h("FF FF FD 00 FE 03 00 01 31 42")
 
 
 def test_read_bytes_both_ways():
