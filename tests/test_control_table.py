@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import itertools
+
 import pytest
 
-from drivers.control_table import MODELS, Access, Area, Register, _easy_sdk_table, _X_MODELS, model
+from drivers.control_table import _X_MODELS, MODELS, Access, Area, Register, _easy_sdk_table, model
 from drivers.errors import RegisterError
 
 
@@ -12,7 +14,7 @@ from drivers.errors import RegisterError
 def test_items_do_not_overlap_and_defaults_fit(name):
     m = MODELS[name]
     spans = sorted((s.address, s.address + s.size, s.register) for s in m.registers.values())
-    for (a0, a1, r0), (b0, _, r1) in zip(spans, spans[1:]):
+    for (_a0, a1, r0), (b0, _, r1) in itertools.pairwise(spans):
         assert a1 <= b0, f"{name}: {r0.value} overlaps {r1.value}"
     for spec in m.registers.values():
         if spec.access is Access.READ_WRITE:
@@ -48,5 +50,5 @@ def test_e_manual_spot_checks():
 def test_unknown_names_list_choices():
     with pytest.raises(RegisterError, match="did you mean XM430-W350"):
         model("XM430-W35")
-    with pytest.raises(RegisterError, match="known: .*XM430-W350"):
+    with pytest.raises(RegisterError, match=r"known: .*XM430-W350"):
         model(9999)

@@ -157,7 +157,7 @@ def test_protocol1_bus():
             bus.write(4, Register.CW_ANGLE_LIMIT, 900) or bus.write(4, Register.GOAL_POSITION, 100)
         hits = bus.scan(ids=range(0, 8))
         assert [h.id for h in hits] == [1, 4] and hits[0].protocol == 1
-        with pytest.raises(Exception, match="Protocol 2.0"):
+        with pytest.raises(Exception, match=r"Protocol 2\.0"):
             bus.sync_read(Register.PRESENT_POSITION, [1, 4])
 
 
