@@ -181,7 +181,8 @@ def add_bus_verbs(sub: Any) -> None:
     b.add_argument("config", metavar="CONFIG", help="arm config (YAML)")
     b.add_argument("--link", required=True, metavar="PATH", help="where to put the symlink to the pty")
     b.add_argument("--faults", metavar="SPEC",
-                   help="e.g. silent=12,drop=0.05,corrupt=0.01,garbage=0.01,delay=0.002,seed=1")
+                   help="e.g. silent=12,drop=0.05,corrupt=0.01,garbage=0.01,delay=0.002,overload=13@5,seed=1 "
+                        "(overload=ID@S: servo ID overloads S seconds after the start)")
     b.add_argument("--wire-timing", action="store_true",
                    help="answer only after the bytes would have crossed the wire (10 bits a byte, plus Return "
                         "Delay Time)")

@@ -43,7 +43,8 @@ def sim_bus_for(spec: ArmSpec, faults: Faults | None = None, clock: Clock | None
 
 
 def parse_faults(text: str | None) -> Faults:
-    """``silent=12+13,drop=0.1,corrupt=0.05,garbage=0.02,delay=0.005,seed=1`` → :class:`Faults`."""
+    """``silent=12+13,drop=0.1,corrupt=0.05,garbage=0.02,delay=0.005,overload=12@2.5,seed=1`` → :class:`Faults`
+    (``overload=ID@SECONDS``: that servo overloads that long after the bus starts)."""
     f = Faults()
     if not text:
         return f
@@ -62,12 +63,16 @@ def parse_faults(text: str | None) -> Faults:
                 f.delay_s = float(value)
             elif key == "seed":
                 f.seed = int(value)
+            elif key == "overload":
+                for part in value.split("+"):
+                    sid, _, at = part.partition("@")
+                    f.overload[int(sid)] = float(at or 0.0)
             else:
                 raise KeyError(key)
         except KeyError:
-            raise ValueError(f"unknown fault {key!r}; choose from silent, drop, corrupt, garbage, delay, seed") \
-                from None
+            raise ValueError(f"unknown fault {key!r}; choose from silent, drop, corrupt, garbage, delay, "
+                             "overload, seed") from None
         except ValueError:
             raise ValueError(f"bad value in fault {item!r} (silent=ID+ID, drop/corrupt/garbage=0..1, "
-                             "delay=SECONDS, seed=N)") from None
+                             "delay=SECONDS, overload=ID@SECONDS, seed=N)") from None
     return f

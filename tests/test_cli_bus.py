@@ -126,6 +126,12 @@ def test_sim_bus_faults_and_bad_arguments(tmp_path, capsys):
     with sim_bus_process(link, "--faults", "silent=13"):
         code, out, err = cli(capsys, "scan", "--port", link, "--json")
         assert code == 0 and [h["id"] for h in json.loads(out)] == [11, 12, 14]
+    with sim_bus_process(str(tmp_path / "hot"), "--faults", "overload=12@0.2"):
+        time.sleep(0.5)
+        code, out, err = cli(capsys, "servo", str(tmp_path / "hot"), "12", "get", "present_position")
+        assert code == 1 and "hardware alert (overload)" in err and "reboot" in err
+        assert cli(capsys, "servo", str(tmp_path / "hot"), "12", "reboot")[0] == 0
+        assert cli(capsys, "servo", str(tmp_path / "hot"), "12", "get", "hardware_error_status")[0] == 0
     code, out, err = cli(capsys, "sim-bus", OMX, "--link", str(tmp_path / "x"), "--faults", "loud=1")
     assert code == 2 and "unknown fault 'loud'" in err
     regular = tmp_path / "file"

@@ -55,10 +55,12 @@ class Faults:
     """Faults on request. Probabilities are per reply; ``seed`` makes them reproducible.
 
     ``silent``: ids that stop answering; ``drop``: replies lost; ``corrupt``: a byte of a reply flipped;
-    ``garbage``: random bytes put on the line before a reply; ``delay_s``: extra time before replies.
+    ``garbage``: random bytes put on the line before a reply; ``delay_s``: extra time before replies;
+    ``overload``: id → bus time (s) at which that servo overloads (alert bit, torque off until REBOOT).
     """
 
     silent: set[int] = field(default_factory=set)
+    overload: dict[int, float] = field(default_factory=dict)
     drop: float = 0.0
     corrupt: float = 0.0
     garbage: float = 0.0
@@ -121,6 +123,7 @@ class SimBus:
         self.lock = threading.RLock()
         self._rx = bytearray()
         self._rng = random.Random(self.faults.seed)
+        self._wire_free_at = 0.0
 
     # ---------------------------------------------------------------------------------------------- servos
     def servo(self, servo_id: int) -> SimServo | None:
@@ -140,6 +143,12 @@ class SimBus:
         now = self.clock.now()
         for s in self.servos:
             s.advance_to(now)
+        for sid, at in list(self.faults.overload.items()):
+            if now >= at:
+                s = self.servo(sid)
+                if s is not None:
+                    s.trip()
+                del self.faults.overload[sid]
 
     # ---------------------------------------------------------------------------------------------- input
     def feed(self, data: bytes, baudrate: float) -> list[tuple[float, bytes]]:
@@ -148,7 +157,8 @@ class SimBus:
             self._run_motion()
             now = self.clock.now()
             byte_s = 10.0 / baudrate
-            t = now + len(data) * byte_s if self.wire_timing else now
+            # the wire carries one thing at a time: earlier bytes may still be on it
+            t = max(now, self._wire_free_at) + len(data) * byte_s if self.wire_timing else now
             self._rx += data
             self.wire.append(("in", bytes(data)))
             out: list[tuple[float, bytes]] = []
@@ -158,6 +168,8 @@ class SimBus:
                     t = self._emit(out, servo, reply, t, byte_s)
             for _, chunk in out:
                 self.wire.append(("out", chunk))
+            if self.wire_timing:
+                self._wire_free_at = t
             return out
 
     def _emit(self, out: list, servo: SimServo | None, reply: bytes, t: float, byte_s: float) -> float:
