@@ -196,98 +196,10 @@ class SimBus:
 
     # ---------------------------------------------------------------------------------------------- framing
     def _frames2(self) -> list[tuple[int, int, bytes, bool]]:
-        """Complete Protocol 2.0 frames in the input as (id, inst, params, crc_ok); consumes them."""
-        buf = self._rx
-        frames = []
-        while True:
-            i = buf.find(proto.HEADER2)
-            if i < 0:
-                del buf[:max(0, len(buf) - 3)]  # keep a possible partial header
-                return frames
-            if i:
-                del buf[:i]
-            if len(buf) < 7:
-                return frames
-            n = buf[5] | (buf[6] << 8)
-            if n < 3 or n > MAX_PACKET_LEN:
-                del buf[:1]
-                continue
-            total = 7 + n
-            if len(buf) < total:
-                # an incomplete frame must not hide a complete one that follows it
-                j = self._next_complete2(buf)
-                if j is None:
-                    return frames
-                del buf[:j]
-                continue
-            pkt = bytes(buf[:total])
-            crc_ok = proto.crc16(pkt[:-2]) == (pkt[-2] | (pkt[-1] << 8))
-            if not crc_ok and self._next_complete2(buf) is not None:
-                del buf[:1]  # the "frame" was garbage that happened to contain a header
-                continue
-            del buf[:total]
-            body = proto.unstuff(pkt[7:-2])
-            frames.append((pkt[4], body[0], body[1:], crc_ok))
-
-    @staticmethod
-    def _next_complete2(buf: bytearray) -> int | None:
-        j = buf.find(proto.HEADER2, 1)
-        while j >= 0:
-            if len(buf) >= j + 7:
-                n = buf[j + 5] | (buf[j + 6] << 8)
-                if 3 <= n <= MAX_PACKET_LEN and len(buf) >= j + 7 + n:
-                    pkt = bytes(buf[j:j + 7 + n])
-                    if proto.crc16(pkt[:-2]) == (pkt[-2] | (pkt[-1] << 8)):
-                        return j
-            j = buf.find(proto.HEADER2, j + 1)
-        return None
+        return _take_frames(self._rx, _P2)
 
     def _frames1(self) -> list[tuple[int, int, bytes, bool]]:
-        """Complete Protocol 1.0 frames as (id, inst, params, checksum_ok); consumes them."""
-        buf = self._rx
-        frames = []
-        while True:
-            i = buf.find(proto.HEADER1)
-            if i < 0:
-                del buf[:max(0, len(buf) - 1)]
-                return frames
-            if i:
-                del buf[:i]
-            while len(buf) >= 3 and buf[2] == 0xFF:  # FF FF FF ... : the header is the last two
-                del buf[:1]
-            if len(buf) < 4:
-                return frames
-            n = buf[3]
-            if n < 2:
-                del buf[:2]
-                continue
-            total = 4 + n
-            if len(buf) < total:
-                j = self._next_complete1(buf)
-                if j is None:
-                    return frames
-                del buf[:j]
-                continue
-            pkt = bytes(buf[:total])
-            ok = proto.checksum1(pkt[2:-1]) == pkt[-1]
-            if not ok and self._next_complete1(buf) is not None:
-                del buf[:1]
-                continue
-            del buf[:total]
-            frames.append((pkt[2], pkt[4], pkt[5:-1], ok))
-
-    @staticmethod
-    def _next_complete1(buf: bytearray) -> int | None:
-        j = buf.find(proto.HEADER1, 1)
-        while j >= 0:
-            if len(buf) >= j + 4:
-                n = buf[j + 3]
-                if n >= 2 and len(buf) >= j + 4 + n:
-                    pkt = bytes(buf[j:j + 4 + n])
-                    if proto.checksum1(pkt[2:-1]) == pkt[-1]:
-                        return j
-            j = buf.find(proto.HEADER1, j + 1)
-        return None
+        return _take_frames(self._rx, _P1)
 
     # ---------------------------------------------------------------------------------------------- dispatch
     def _listening(self, baudrate: float) -> list[SimServo]:
@@ -363,6 +275,111 @@ class SimBus:
                     err, data = s.read(addr, length)
                     replies.append((s, proto.packet1(bid, err | s.status_error_bits(), data)))
         return replies
+
+
+# -------------------------------------------------------------------------------------------------- framing
+@dataclass(frozen=True)
+class _Framing:
+    """What tells one protocol's frames apart: header, where the length is, how long the frame then is, how
+    it is checked, and how it decodes to (id, instruction, parameters)."""
+
+    header: bytes
+    head_len: int           # bytes before the body: enough to read the length field
+
+    @staticmethod
+    def total(buf: bytearray, j: int) -> int | None:
+        raise NotImplementedError
+
+    @staticmethod
+    def check(pkt: bytes) -> bool:
+        raise NotImplementedError
+
+    @staticmethod
+    def decode(pkt: bytes) -> tuple[int, int, bytes]:
+        raise NotImplementedError
+
+
+class _Framing2(_Framing):
+    @staticmethod
+    def total(buf: bytearray, j: int) -> int | None:
+        n = buf[j + 5] | (buf[j + 6] << 8)
+        return 7 + n if 3 <= n <= MAX_PACKET_LEN else None
+
+    @staticmethod
+    def check(pkt: bytes) -> bool:
+        return proto.crc16(pkt[:-2]) == (pkt[-2] | (pkt[-1] << 8))
+
+    @staticmethod
+    def decode(pkt: bytes) -> tuple[int, int, bytes]:
+        body = proto.unstuff(pkt[7:-2])
+        return pkt[4], body[0], body[1:]
+
+
+class _Framing1(_Framing):
+    @staticmethod
+    def total(buf: bytearray, j: int) -> int | None:
+        n = buf[j + 3]
+        return 4 + n if n >= 2 else None
+
+    @staticmethod
+    def check(pkt: bytes) -> bool:
+        return proto.checksum1(pkt[2:-1]) == pkt[-1]
+
+    @staticmethod
+    def decode(pkt: bytes) -> tuple[int, int, bytes]:
+        return pkt[2], pkt[4], pkt[5:-1]
+
+
+_P2 = _Framing2(proto.HEADER2, 7)
+_P1 = _Framing1(proto.HEADER1, 4)
+
+
+def _take_frames(buf: bytearray, f: _Framing) -> list[tuple[int, int, bytes, bool]]:
+    """Complete frames at the front of ``buf`` as (id, inst, params, check_ok), consumed from it. Resyncs on a
+    bad length or check; an incomplete frame never hides a complete, valid one behind it."""
+    frames = []
+    h = len(f.header)
+    while True:
+        i = buf.find(f.header)
+        if i < 0:
+            del buf[:max(0, len(buf) - (h - 1))]  # keep a possible partial header
+            return frames
+        if i:
+            del buf[:i]
+        if f is _P1:
+            while len(buf) >= 3 and buf[2] == 0xFF:  # FF FF FF …: the header is the last two
+                del buf[:1]
+        if len(buf) < f.head_len:
+            return frames
+        total = f.total(buf, 0)
+        if total is None:
+            del buf[:1]
+            continue
+        if len(buf) < total:
+            j = _next_complete(buf, f)
+            if j is None:
+                return frames
+            del buf[:j]
+            continue
+        pkt = bytes(buf[:total])
+        ok = f.check(pkt)
+        if not ok and _next_complete(buf, f) is not None:
+            del buf[:1]  # the "frame" was garbage that happened to contain a header
+            continue
+        del buf[:total]
+        frames.append((*f.decode(pkt), ok))
+
+
+def _next_complete(buf: bytearray, f: _Framing) -> int | None:
+    """Where the next complete frame that passes its check starts (after position 0), if any."""
+    j = buf.find(f.header, 1)
+    while j >= 0:
+        if len(buf) >= j + f.head_len:
+            total = f.total(buf, j)
+            if total is not None and len(buf) >= j + total and f.check(bytes(buf[j:j + total])):
+                return j
+        j = buf.find(f.header, j + 1)
+    return None
 
 
 # -------------------------------------------------------------------------------------------------- P2 handlers
