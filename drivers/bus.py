@@ -155,7 +155,8 @@ class DynamixelBus:
             conditions = decode_hardware_error(status) if status is not None else []
             detail = ", ".join(conditions) if conditions else "Hardware Error Status unreadable"
             raise HardwareAlertError(f"{where}: hardware alert ({detail}); torque is off until "
-                                     f"'robokin servo PORT {servo_id} reboot'", servo_id, status, conditions)
+                                     f"'robokin servo {self.port_name} {servo_id} reboot'", servo_id, status,
+                                     conditions)
         code = error & 0x7F
         raise StatusError(f"{where}: {RESULT_ERRORS.get(code, f'error {code}')} ({what})", servo_id, code, register)
 

@@ -251,7 +251,7 @@ class Arm:
         if self.planar2r is not None:
             return "planar two-link (points)"
         if self.waist_planar is not None:
-            return "waist + planar three-link (poses)"
+            return "waist + planar three-link (poses; points with the free pitch nearest the seed's)"
         return None
 
     def _nearest_first(self, qs: list[np.ndarray], q_near: np.ndarray, tol: float = 1e-4

@@ -14,13 +14,14 @@ from collections.abc import Sequence
 from typing import Any, NoReturn
 
 import numpy as np
-from rich.console import Console
 from rich.table import Table
 
 from drivers.errors import DriverError
 from robokin import __version__
 from robokin.arm import Arm, load_arm
 from robokin.cli_bus import BusCliError, add_bus_verbs, exit_code
+from robokin.cli_move import MoveCliError, add_move_verbs
+from robokin.console import console
 from robokin.errors import ConfigError, JointValueError, RobokinError, TargetError
 from robokin.ik.result import IKOptions, Solver
 from robokin.transforms import pose_from_xyz_rpy, rpy_from_rotation
@@ -100,14 +101,6 @@ def _emit_json(obj: Any) -> None:
     sys.stdout.write(json.dumps(obj, indent=2) + "\n")
 
 
-def _console() -> Console:
-    """Rich console; when stdout is not a terminal, wide enough that tables never wrap."""
-    con = Console(highlight=False)
-    if not con.is_terminal:
-        con = Console(highlight=False, width=200)
-    return con
-
-
 def _g(v: float) -> str:
     """A number for people: 6 significant digits, no float noise (-7.8e-15 prints as 0)."""
     return f"{_r(v, 9):.6g}"
@@ -135,7 +128,7 @@ def cmd_check(args: argparse.Namespace) -> int:
             "closed_form": closed,
         })
         return EXIT_OK
-    con = _console()
+    con = console()
     con.print(f"[bold]{spec.name}[/bold]: valid config, {arm.dof} joints, {spec.convention.value} DH, "
               f"units {u.length.value} / {u.angle.value}")
     if spec.description:
@@ -186,7 +179,7 @@ def cmd_fk(args: argparse.Namespace) -> int:
         out["units"] = u.dict()
         _emit_json(out)
         return EXIT_OK
-    con = _console()
+    con = console()
     pos = ", ".join(_g(v / u.m_per) for v in T[:3, 3])
     rpy = ", ".join(_g(v / u.rad_per) for v in rpy_from_rotation(T[:3, :3]))
     con.print(f"tool position: [{pos}] {u.length.value}")
@@ -246,7 +239,7 @@ def cmd_ik(args: argparse.Namespace) -> int:
         return EXIT_OK if res.success else EXIT_FAILED
     if not res.success:
         raise CliError(res.reason, EXIT_FAILED)
-    con = _console()
+    con = console()
     err = f"{res.position_error / u.m_per:.3g} {u.length.value}"
     if res.orientation_error is not None:
         err += f", orientation error {res.orientation_error / u.rad_per:.3g} {u.angle.value}"
@@ -264,10 +257,11 @@ def cmd_ik(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------- parser
 def build_parser() -> _Parser:
     p = _Parser(prog="robokin", description=(
-        "Kinematics for real robot arms described by DH parameters in a YAML config. "
+        "Kinematics and motion for real robot arms described by DH parameters in a YAML config. "
         "All values on the command line and in the output are in the config's units "
         "(its 'units:' key; default m and deg)."),
         epilog="Examples:\n"
+               "  robokin move configs/openmanipulator_x.yaml 200 0 100 --sim   # a simulated arm\n"
                "  robokin check configs/openmanipulator_x.yaml\n"
                "  robokin fk configs/openmanipulator_x.yaml 0 0 0 0\n"
                "  robokin ik configs/openmanipulator_x.yaml 200 0 100 --json\n"
@@ -320,6 +314,7 @@ def build_parser() -> _Parser:
     i.add_argument("--json", action="store_true",
                    help='print {"success", "joints", "position_error", "orientation_error", "position", …}')
     i.set_defaults(func=cmd_ik)
+    add_move_verbs(sub)
     add_bus_verbs(sub)
     return p
 
@@ -348,7 +343,7 @@ def run(argv: Sequence[str] | None = None) -> int:
     except RobokinError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return EXIT_FAILED
-    except BusCliError as exc:
+    except (BusCliError, MoveCliError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return exc.code
     except DriverError as exc:

@@ -9,12 +9,12 @@ import signal
 import sys
 from typing import Any
 
-from rich.console import Console
 from rich.table import Table
 
 from drivers.bus import DynamixelBus
 from drivers.control_table import Register
 from drivers.errors import DriverError, RegisterError
+from robokin.console import console
 
 
 class BusCliError(Exception):
@@ -31,7 +31,7 @@ def _emit(obj: Any) -> None:
 
 # ---------------------------------------------------------------------------------------------- scan
 def cmd_scan(args: argparse.Namespace) -> int:
-    con = Console(stderr=True, highlight=False)
+    con = console(stderr=True)
     with DynamixelBus(args.port, baudrate=args.baudrate, protocol=args.protocol) as bus:
         def progress(rate: int) -> None:
             if not args.json:
@@ -48,7 +48,7 @@ def cmd_scan(args: argparse.Namespace) -> int:
         table.add_column(col)
     for h in hits:
         table.add_row(str(h.id), h.model, str(h.model_number), str(h.firmware), str(h.baudrate), str(h.protocol))
-    Console(highlight=False).print(table)
+    console().print(table)
     return 0
 
 
@@ -100,7 +100,7 @@ def cmd_servo(args: argparse.Namespace) -> int:
                 for r in rows:
                     si = f"{r['si']:.6g} {r['unit']}" if r["unit"] else ""
                     table.add_row(str(r["address"]), r["register"], r["access"], r["area"], str(r["value"]), si)
-                Console(highlight=False).print(table)
+                console().print(table)
     return 0
 
 

@@ -1,0 +1,247 @@
+"""CLI verbs that move an arm: ``move``, ``pose``, ``home``, ``torque``. Values in the config's units."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+import numpy as np
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from robokin.console import console
+from robokin.session import (
+    DEFAULT_RATE_HZ,
+    DEFAULT_TOLERANCE_M,
+    ArmSession,
+    MotionError,
+    MoveInterruptedError,
+    MoveReport,
+    connect,
+)
+from robokin.transforms import pose_from_xyz_rpy
+
+
+class MoveCliError(Exception):
+    def __init__(self, message: str, code: int = 1) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+def _default_tolerance(args: argparse.Namespace, m_per: float) -> None:
+    if args.tolerance is None:
+        args.tolerance = DEFAULT_TOLERANCE_M / m_per
+
+
+def _r(v: float) -> float:
+    out = round(float(v), 6)
+    return 0.0 if out == 0 else out
+
+
+def _session(args: argparse.Namespace) -> ArmSession:
+    if args.sim and args.port:
+        raise MoveCliError("give either --port PATH or --sim, not both", 2)
+    return connect(args.config, port=args.port, sim=args.sim, baudrate=args.baudrate)
+
+
+def _units(session: ArmSession) -> tuple[float, float, str, str]:
+    spec = session.arm.spec
+    return spec.length_unit.to_si, spec.angle_unit.to_si, spec.length_unit.value, spec.angle_unit.value
+
+
+def _joints_out(session: ArmSession, q: np.ndarray) -> list[float]:
+    return [_r(v) for v in session.arm.spec.to_config_units(q)]
+
+
+def _where(session: ArmSession, q: np.ndarray) -> str:
+    m_per, _, lu, _ = _units(session)
+    p = session.arm.fk(q)[:3, 3] / m_per
+    return f"[{', '.join(f'{v:.4g}' for v in p)}] {lu}"
+
+
+def _progress(enabled: bool):
+    if not enabled:
+        return None, None
+    prog = Progress(TextColumn("moving"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"), TimeElapsedColumn(),
+                    console=console(stderr=True), transient=True)
+    task = prog.add_task("move", total=1.0)
+    return prog, (lambda f: prog.update(task, completed=f))
+
+
+def _report(args: argparse.Namespace, session: ArmSession, rep: MoveReport, verb: str) -> int:
+    m_per, rad_per, lu, au = _units(session)
+    out: dict[str, Any] = {
+        "reached": bool(rep.reached),
+        "joints": _joints_out(session, rep.joints),
+        "position": [_r(v / m_per) for v in rep.position_m],
+        "error": _r(rep.error_m / m_per),
+        "duration_s": _r(rep.duration_s),
+        "target": [_r(v / m_per) for v in rep.target_m],
+        "orientation_error": None if rep.orientation_error_rad is None else _r(rep.orientation_error_rad / rad_per),
+        "rate_hz": rep.rate_hz, "achieved_rate_hz": _r(rep.achieved_rate_hz), "cycles": rep.cycles,
+        "first_motion_s": _r(rep.first_motion_s), "port": session.bus.port_name,
+        "units": {"length": lu, "angle": au},
+    }
+    if args.json:
+        sys.stdout.write(json.dumps(out, indent=2) + "\n")
+    else:
+        con = console()
+        state = "reached" if rep.reached else "did NOT reach"
+        con.print(f"{session.arm.name}: {state} [{', '.join(f'{v:.4g}' for v in out['position'])}] {lu} "
+                  f"(error {out['error']:.3g} {lu}, {rep.duration_s:.2f} s, {rep.cycles} waypoints at "
+                  f"{rep.achieved_rate_hz:.0f} Hz)")
+        for i, (name, v) in enumerate(zip(session.arm.joint_names, out["joints"])):
+            unit = au if session.arm.spec.joints[i].is_revolute else lu
+            con.print(f"  {name:<16} {v:>10.4g} {unit}")
+    if not rep.reached:
+        print(f"robokin {verb}: the tool stopped {out['error']:.3g} {lu} from the target (tolerance "
+              f"{args.tolerance:g} {lu})", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_move(args: argparse.Namespace) -> int:
+    import time
+
+    t_start = time.perf_counter()
+    for name, values in (("target", [args.x, args.y, args.z]), ("--rpy", args.rpy or [])):
+        if not all(math.isfinite(v) for v in values):
+            raise MoveCliError(f"{name}: values must be finite numbers", 2)
+    for name in ("speed", "duration", "rate", "tolerance"):
+        v = getattr(args, name)
+        if v is not None and not v > 0:
+            raise MoveCliError(f"--{name} must be > 0, got {v}", 2)
+    with _session(args) as session:
+        m_per, rad_per, _, _ = _units(session)
+        _default_tolerance(args, m_per)
+        p = np.array([args.x, args.y, args.z]) * m_per
+        target = pose_from_xyz_rpy(p, np.array(args.rpy) * rad_per) if args.rpy else p
+        q_now = session.read_joints()
+        _, traj = session.plan_to(target, q_now, linear=args.linear, rate_hz=args.rate,
+                                  duration_s=args.duration, speed_m_s=args.speed * m_per if args.speed else None)
+        prog, cb = _progress(not args.json and sys.stderr.isatty())
+        try:
+            if prog:
+                prog.start()
+            rep = session.follow(traj, target, tolerance_m=args.tolerance * m_per, rate_hz=args.rate, progress=cb,
+                                 t_start=t_start)
+        except MoveInterruptedError as exc:
+            if prog:
+                prog.stop()
+            print(f"robokin move: {exc}; joints {_joints_out(session, exc.joints)}", file=sys.stderr)
+            return 130
+        except MotionError as exc:
+            if prog:
+                prog.stop()
+            where = f"; last seen at {_where(session, exc.joints)}" if exc.joints is not None else ""
+            raise MoveCliError(f"{exc}{where}", 1) from None
+        finally:
+            if prog:
+                prog.stop()
+        return _report(args, session, rep, "move")
+
+
+def cmd_pose(args: argparse.Namespace) -> int:
+    with _session(args) as session:
+        q = session.read_joints()
+        m_per, _, lu, au = _units(session)
+        T = session.arm.fk(q)
+        out = {"joints": _joints_out(session, q), "position": [_r(v / m_per) for v in T[:3, 3]],
+               "rotation": [[_r(v) for v in row] for row in T[:3, :3]], "units": {"length": lu, "angle": au}}
+        if args.json:
+            sys.stdout.write(json.dumps(out, indent=2) + "\n")
+            return 0
+        con = console()
+        con.print(f"{session.arm.name}: tool at [{', '.join(f'{v:.4g}' for v in out['position'])}] {lu}")
+        for i, (name, v) in enumerate(zip(session.arm.joint_names, out["joints"])):
+            unit = au if session.arm.spec.joints[i].is_revolute else lu
+            con.print(f"  {name:<16} {v:>10.4g} {unit}")
+    return 0
+
+
+def cmd_home(args: argparse.Namespace) -> int:
+    with _session(args) as session:
+        _default_tolerance(args, session.arm.spec.length_unit.to_si)
+        prog, cb = _progress(not args.json and sys.stderr.isatty())
+        try:
+            if prog:
+                prog.start()
+            rep = session.move_joints(session.arm.home_q(), rate_hz=args.rate, duration_s=args.duration,
+                                      tolerance_m=args.tolerance * session.arm.spec.length_unit.to_si, progress=cb)
+        except MoveInterruptedError as exc:
+            print(f"robokin home: {exc}", file=sys.stderr)
+            return 130
+        except MotionError as exc:
+            raise MoveCliError(str(exc), 1) from None
+        finally:
+            if prog:
+                prog.stop()
+        return _report(args, session, rep, "home")
+
+
+def cmd_torque(args: argparse.Namespace) -> int:
+    with _session(args) as session:
+        on = args.state == "on"
+        if not on:
+            print("robokin torque: torque off — a raised arm will fall; support it", file=sys.stderr)
+        session.torque(on)
+        if args.json:
+            sys.stdout.write(json.dumps({"torque": on, "ids": session.ids}) + "\n")
+        else:
+            print(f"{session.arm.name}: torque {'on' if on else 'off'} for servos {', '.join(map(str, session.ids))}")
+    return 0
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", metavar="CONFIG", help="arm config (YAML)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--port", metavar="PATH", help="serial device or sim-bus link (default: the config's bus.port)")
+    where.add_argument("--sim", action="store_true", help="an in-process simulated bus built from the config")
+    p.add_argument("--baudrate", type=int, metavar="B", help="bit/s (default: the config's, else 1000000)")
+    p.add_argument("--json", action="store_true", help="machine-readable output only")
+
+
+def add_move_verbs(sub: Any) -> None:
+    m = sub.add_parser("move", help="put the tool at X Y Z (and --rpy): IK, plan, stream, verify",
+                       description="Move the tool to X Y Z (config units), position-only unless --rpy gives the "
+                                   "orientation. Reads the servos, solves IK from where the arm is, plans a "
+                                   "synchronised minimum-jerk move (or --linear: a straight line) inside the "
+                                   "velocity, acceleration and joint limits, then streams it and verifies "
+                                   "arrival from the read-back positions. Nothing moves if any step before "
+                                   "streaming fails. Ctrl-C stops smoothly and holds (exit 130).")
+    _common(m)
+    m.add_argument("x", metavar="X", type=float)
+    m.add_argument("y", metavar="Y", type=float)
+    m.add_argument("z", metavar="Z", type=float)
+    m.add_argument("--rpy", metavar=("R", "P", "Y"), type=float, nargs=3, help="tool orientation (config angles)")
+    pace = m.add_mutually_exclusive_group()
+    pace.add_argument("--speed", type=float, metavar="V", help="tool speed, config length unit per second")
+    pace.add_argument("--duration", type=float, metavar="S", help="move time in s (refused if the limits need more)")
+    m.add_argument("--linear", action="store_true", help="a straight Cartesian line (IK along it)")
+    m.add_argument("--rate", type=float, default=DEFAULT_RATE_HZ, metavar="HZ", help="streaming rate (default 100)")
+    m.add_argument("--tolerance", type=float, metavar="LEN",
+                   help="arrival tolerance in the config's length unit (default: 2 mm)")
+    m.set_defaults(func=cmd_move)
+
+    p = sub.add_parser("pose", help="read the joints and print them with the tool position",
+                       description="Read every joint's present position and print the joints and the tool pose.")
+    _common(p)
+    p.set_defaults(func=cmd_pose)
+
+    h = sub.add_parser("home", help="move every joint to zero (clamped into its limits)",
+                       description="A joint-space move to zero joints (clamped into the limits).")
+    _common(h)
+    h.add_argument("--duration", type=float, metavar="S")
+    h.add_argument("--rate", type=float, default=DEFAULT_RATE_HZ, metavar="HZ")
+    h.add_argument("--tolerance", type=float, metavar="LEN", help="arrival tolerance (default: 2 mm)")
+    h.set_defaults(func=cmd_home)
+
+    t = sub.add_parser("torque", help="torque on (Goal = Present first, nothing jumps) or off",
+                       description="Torque on for every joint (after setting Goal = Present, so nothing jumps) "
+                                   "or off (a raised arm falls).")
+    t.add_argument("state", choices=("on", "off"))
+    _common(t)
+    t.set_defaults(func=cmd_torque)
+

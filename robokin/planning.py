@@ -1,0 +1,146 @@
+"""Trajectories in joint space (SI: rad, m, s): synchronised minimum-jerk moves and straight Cartesian lines.
+
+A joint-space move uses the quintic (minimum-jerk) blend ``s(τ) = 10τ³ − 15τ⁴ + 6τ⁵`` for every joint over
+one duration, so all joints start and arrive together. Its peak velocity is 1.875·Δ/T and its peak
+acceleration 10/√3·Δ/T² ≈ 5.774·Δ/T², which gives the shortest duration that respects each joint's limits.
+A Cartesian line solves IK along the straight path (each waypoint seeded with the previous solution) on the
+same time law, and is stretched until its sampled joint velocities and accelerations respect the limits.
+Every waypoint is checked against the joint limits before a trajectory is returned.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from robokin.arm import Arm
+from robokin.errors import RobokinError
+
+QUINTIC_PEAK_VEL = 1.875
+QUINTIC_PEAK_ACC = 10.0 / math.sqrt(3.0)
+
+
+class PlanningError(RobokinError):
+    """No trajectory within the limits (a waypoint outside them, a duration too short, IK failing on a line)."""
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Waypoints ``q`` (N, n) at times ``t_s`` (N,), starting at ``t_s[0] = 0``; SI units."""
+
+    t_s: np.ndarray
+    q: np.ndarray
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1])
+
+    def velocities(self) -> np.ndarray:
+        """Finite-difference joint velocities between waypoints, (N-1, n)."""
+        return np.diff(self.q, axis=0) / np.diff(self.t_s)[:, None]
+
+    def accelerations(self) -> np.ndarray:
+        """Finite-difference joint accelerations, (N-2, n)."""
+        v = self.velocities()
+        dt = 0.5 * (self.t_s[2:] - self.t_s[:-2])
+        return np.diff(v, axis=0) / dt[:, None]
+
+
+def quintic(tau: np.ndarray) -> np.ndarray:
+    """The minimum-jerk blend 0 → 1 for τ in [0, 1]."""
+    tau = np.clip(tau, 0.0, 1.0)
+    return tau ** 3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+
+
+def min_duration_s(delta: np.ndarray, v_max: np.ndarray, a_max: np.ndarray) -> float:
+    """Shortest quintic duration for joint displacements ``delta`` under per-joint velocity / acceleration
+    limits."""
+    d = np.abs(np.asarray(delta, dtype=float))
+    t_v = QUINTIC_PEAK_VEL * d / v_max
+    t_a = np.sqrt(QUINTIC_PEAK_ACC * d / a_max)
+    return float(max(np.max(t_v), np.max(t_a), 0.0))
+
+
+def _times(duration_s: float, rate_hz: float) -> np.ndarray:
+    n = max(2, math.ceil(duration_s * rate_hz) + 1)
+    return np.linspace(0.0, duration_s, n)
+
+
+def _check_limits(arm: Arm, q: np.ndarray) -> None:
+    bad = ~arm.within_limits(q, tol=1e-9)
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        j = int(np.flatnonzero((q[k] < arm.lower - 1e-9) | (q[k] > arm.upper + 1e-9))[0])
+        raise PlanningError(f"waypoint {k} puts joint {arm.joint_names[j]!r} at {q[k, j]:.6g}, outside its limits "
+                            f"[{arm.lower[j]:.6g}, {arm.upper[j]:.6g}] (SI units)")
+
+
+def joint_move(arm: Arm, q_start: np.ndarray, q_goal: np.ndarray, v_max: np.ndarray, a_max: np.ndarray,
+               rate_hz: float, duration_s: float | None = None) -> Trajectory:
+    """A synchronised minimum-jerk move from ``q_start`` to ``q_goal`` sampled at ``rate_hz``.
+
+    ``duration_s`` (if given) must not be shorter than the limits allow; by default the move is as fast as
+    the limits allow.
+    """
+    q_start = np.asarray(q_start, dtype=float)
+    q_goal = np.asarray(q_goal, dtype=float)
+    delta = q_goal - q_start
+    t_min = min_duration_s(delta, v_max, a_max)
+    if duration_s is None:
+        duration_s = max(t_min, 1.0 / rate_hz)
+    elif duration_s < t_min - 1e-9:
+        raise PlanningError(f"a {duration_s:.3g} s move would exceed the joint velocity/acceleration limits; "
+                            f"it needs at least {t_min:.3g} s")
+    t = _times(duration_s, rate_hz)
+    q = q_start + quintic(t / duration_s)[:, None] * delta
+    _check_limits(arm, q)
+    return Trajectory(t, q)
+
+
+def linear_move(arm: Arm, q_start: np.ndarray, T_goal: np.ndarray | None, p_goal: np.ndarray,
+                v_max: np.ndarray, a_max: np.ndarray, rate_hz: float, duration_s: float | None = None,
+                speed_m_s: float | None = None) -> Trajectory:
+    """A straight line of the tool point from where ``q_start`` puts it to ``p_goal`` (orientation held, or
+    blended to ``T_goal``'s by the same law when given), IK at every waypoint seeded with the previous one."""
+    T0 = arm.fk(q_start)
+    p0 = T0[:3, 3]
+    p1 = np.asarray(p_goal, dtype=float)
+    dist = float(np.linalg.norm(p1 - p0))
+    if T_goal is not None:
+        from scipy.spatial.transform import Rotation, Slerp
+
+        slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T0[:3, :3], T_goal[:3, :3]])))
+    T = duration_s if duration_s is not None else max(dist / speed_m_s if speed_m_s else 0.0, 0.2)
+    for _ in range(12):
+        t = _times(T, rate_hz)
+        s = quintic(t / T)
+        q = np.empty((len(t), arm.dof))
+        q_prev = np.asarray(q_start, dtype=float)
+        q[0] = q_prev
+        for k in range(1, len(t)):
+            p = p0 + s[k] * (p1 - p0)
+            if T_goal is not None:
+                target = np.eye(4)
+                target[:3, :3] = slerp([s[k]]).as_matrix()[0]
+                target[:3, 3] = p
+            else:
+                target = p
+            res = arm.ik(target, q0=np.clip(q_prev, arm.lower, arm.upper), max_searches=1)
+            if not res.success:
+                raise PlanningError(f"the straight line leaves the reachable workspace at {s[k]:.0%} of the way "
+                                    f"({res.reason})")
+            q[k] = q_prev = res.q
+        traj = Trajectory(t, q)
+        v = np.max(np.abs(traj.velocities()), axis=0) if len(t) > 1 else np.zeros(arm.dof)
+        a = np.max(np.abs(traj.accelerations()), axis=0) if len(t) > 2 else np.zeros(arm.dof)
+        stretch = max(float(np.max(v / v_max)), math.sqrt(float(np.max(a / a_max))), 0.0)
+        if stretch <= 1.0 + 1e-9:
+            _check_limits(arm, q)
+            return traj
+        if duration_s is not None:
+            raise PlanningError(f"a {duration_s:.3g} s straight line would exceed the joint limits by "
+                                f"{stretch:.2f}×; allow about {duration_s * stretch:.3g} s")
+        T *= stretch * 1.05
+    raise PlanningError("no duration keeps the straight line within the joint limits (a singularity on the way?)")
