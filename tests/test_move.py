@@ -1,0 +1,241 @@
+"""Moving an arm end to end on the simulator: in-process (--sim) and over a pty (sim-bus + move --port).
+Arrival is checked by reading the servos independently; limits from the recorded goal stream."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import robokin
+from drivers.bus import DynamixelBus
+from drivers.control_table import Register
+from drivers.joints import JointMapping
+from robokin.cli import run
+from robokin.session import MotionError, connect
+from tests.conftest import CONFIGS, ROOT
+from tests.test_cli_bus import sim_bus_process
+
+OMX = CONFIGS / "openmanipulator_x.yaml"
+
+SLOW_ARM = """
+name: slow_two_link
+units: {length: mm, angle: deg}
+joints:
+  - {name: a, type: revolute, a: 150, limits: [-150, 150], max_velocity: 60, max_acceleration: 120,
+     servo: {id: 1, model: XM430-W350}}
+  - {name: b, type: revolute, a: 120, limits: [-150, 150], max_velocity: 45, max_acceleration: 90,
+     servo: {id: 2, model: XM430-W350}}
+"""
+
+
+def servo_joints(session) -> np.ndarray:
+    """Joint values read straight from the simulated servos' memory (not through the session)."""
+    sim = session.sim
+    return np.array([m.from_ticks(sim.servo(m.servo_id).get(Register.PRESENT_POSITION)) for m in session.mappings])
+
+
+def goal_stream(sim, mappings: list[JointMapping]) -> np.ndarray:
+    """Every SYNC_WRITE of Goal Position the simulated servos received, as joint values (rad)."""
+    rows = []
+    by_id = {m.servo_id: m for m in mappings}
+    for ins in sim.log:
+        if ins.inst != 0x83 or ins.params[0] | ins.params[1] << 8 != 116:
+            continue
+        body = ins.params[4:]
+        row = {}
+        for k in range(0, len(body), 5):
+            row[body[k]] = int.from_bytes(body[k + 1:k + 5], "little", signed=True)
+        rows.append([by_id[i].from_ticks(row[i]) for i in sorted(by_id)])
+    return np.array(rows)
+
+
+def test_move_in_process_arrives_and_reports_read_back_position():
+    with connect(OMX, sim=True) as session:
+        target = np.array([0.2, 0.0, 0.1])
+        rep = session.move_to(target)
+        assert rep.reached and rep.error_m < 0.002
+        q_servos = servo_joints(session)
+        np.testing.assert_allclose(rep.joints, q_servos, atol=1e-9)  # reported = what the servos say
+        np.testing.assert_allclose(session.arm.fk(q_servos)[:3, 3], target, atol=0.002)
+        assert all(session.sim.servo(i).get(Register.TORQUE_ENABLE) == 1 for i in session.ids)
+        assert rep.cycles > 10 and rep.achieved_rate_hz > 50
+
+
+def test_goal_stream_respects_velocity_and_acceleration_limits(tmp_path):
+    cfg = tmp_path / "slow.yaml"
+    cfg.write_text(SLOW_ARM)
+    with connect(cfg, sim=True) as session:
+        rate = 100.0
+        rep = session.move_to(np.array([0.05, 0.2, 0.0]), rate_hz=rate)
+        assert rep.reached
+        q = goal_stream(session.sim, session.mappings)
+        assert len(q) > 50
+        dt = 1.0 / rate
+        tick = 2 * np.pi / 4096
+        v = np.abs(np.diff(q, axis=0)) / dt
+        w = 5  # accelerations over 5 samples, so one-tick rounding stays small against the limit
+        a = np.abs(q[2 * w:] - 2 * q[w:-w] + q[:-2 * w]) / (w * dt) ** 2
+        v_lim = np.radians([60, 45])
+        a_lim = np.radians([120, 90])
+        assert np.all(v.max(axis=0) <= v_lim + 1.01 * tick / dt)
+        assert np.all(a.max(axis=0) <= a_lim * 1.02 + 2 * tick / (w * dt) ** 2)
+        assert np.any(v.max(axis=0) > 0.8 * v_lim) or np.any(a.max(axis=0) > 0.8 * a_lim)  # the limits bind
+        # synchronised: every joint is halfway at the same waypoint, and all arrive together
+        frac = (q - q[0]) / (q[-1] - q[0])
+        half = [int(np.argmax(frac[:, j] >= 0.5)) for j in range(2)]
+        done = [int(np.argmax(np.abs(q[:, j] - q[-1, j]) < 1e-12)) for j in range(2)]
+        assert abs(half[0] - half[1]) <= 1 and abs(done[0] - done[1]) <= 3
+
+
+@pytest.mark.parametrize("target", [[2.0, 0.0, 0.1], [-0.2, 0.0, 0.1]], ids=["unreachable", "outside-limits"])
+def test_bad_targets_move_nothing(target):
+    with connect(OMX, sim=True) as session:
+        before = len(session.sim.log)
+        with pytest.raises(robokin.RobokinError):
+            session.move_to(np.array(target))
+        writes = [i for i in list(session.sim.log)[before:] if i.inst in (0x03, 0x83, 0x93)]
+        assert writes == []  # not one WRITE/SYNC_WRITE/BULK_WRITE: torque never enabled, no goal sent
+        assert all(session.sim.servo(i).get(Register.TORQUE_ENABLE) == 0 for i in session.ids)
+
+
+def test_linear_move_keeps_the_tool_on_the_line():
+    with connect(OMX, sim=True) as session:
+        p0 = session.tool_position_m()
+        target = np.array([0.18, -0.08, 0.12])
+        rep = session.move_to(target, linear=True)
+        assert rep.reached
+        pts = session.arm.fk(goal_stream(session.sim, session.mappings))[:, :3, 3]
+        d = target - p0
+        d /= np.linalg.norm(d)
+        off_line = np.linalg.norm(np.cross(pts - p0, d), axis=1)
+        assert off_line.max() < 0.002
+
+
+def test_servo_that_stops_answering_mid_move_stops_the_move():
+    with connect(OMX, sim=True) as session:
+        def go_silent(fraction: float) -> None:
+            if fraction > 0.4:
+                session.sim.faults.silent.add(13)
+
+        with pytest.raises(MotionError, match=r"servo 13 stopped answering mid-move.*other joints hold.*reboot"):
+            session.move_to(np.array([0.15, 0.1, 0.12]), progress=go_silent)
+        session.sim.faults.silent.clear()
+        sim = session.sim
+        held = [sim.servo(i).get(Register.GOAL_POSITION) for i in (11, 12, 14)]
+        sim.advance(0.0)
+        time.sleep(0.3)
+        assert [sim.servo(i).get(Register.GOAL_POSITION) for i in (11, 12, 14)] == held  # nothing streamed since
+
+
+def test_overload_mid_move_reports_the_decoded_alert():
+    with connect(OMX, sim=True) as session:
+        def overload(fraction: float) -> None:
+            if fraction > 0.3 and session.sim.servo(12).torque_on:
+                session.sim.servo(12).trip()
+
+        with pytest.raises(MotionError, match=r"servo 12 raised a hardware alert.*overload.*reboot"):
+            session.move_to(np.array([0.15, -0.1, 0.12]), progress=overload)
+
+
+def test_missing_servo_and_no_servos_refused_before_motion(tmp_path):
+    with pytest.raises(robokin.ConfigError, match="names no servos"):
+        connect(CONFIGS / "ur5.yaml", sim=True)
+    link = str(tmp_path / "omx")
+    with sim_bus_process(link, "--faults", "silent=14"):
+        code = run(["move", str(OMX), "200", "0", "100", "--port", link])
+        assert code == 1
+        with DynamixelBus(link) as bus:
+            assert bus.read(11, Register.TORQUE_ENABLE) == 0
+
+
+def test_move_over_a_pty_end_to_end(tmp_path):
+    link = str(tmp_path / "omx")
+    with sim_bus_process(link):
+        r = subprocess.run([sys.executable, "-m", "robokin", "move", str(OMX), "180", "60", "90", "--port", link,
+                            "--json"], capture_output=True, text=True, cwd=ROOT, timeout=60)
+        assert r.returncode == 0, r.stderr
+        data = json.loads(r.stdout)
+        assert data["reached"] is True and {"reached", "joints", "position", "error", "duration_s"} <= data.keys()
+        assert r.stderr == ""  # nothing but the JSON with --json
+        # read the servos independently, with the unchanged SDK path, and check by FK
+        arm = robokin.load_arm(OMX)
+        with DynamixelBus(link) as bus:
+            ticks = bus.sync_read(Register.PRESENT_POSITION, [11, 12, 13, 14])
+        q = np.array([(ticks[i] - 2048) * 2 * np.pi / 4096 for i in (11, 12, 13, 14)])
+        np.testing.assert_allclose(arm.fk(q)[:3, 3] * 1000, [180, 60, 90], atol=2.0)
+        np.testing.assert_allclose(data["position"], arm.fk(q)[:3, 3] * 1000, atol=1e-6)
+        # pose reads the same
+        r = subprocess.run([sys.executable, "-m", "robokin", "pose", str(OMX), "--port", link, "--json"],
+                           capture_output=True, text=True, cwd=ROOT, timeout=60)
+        np.testing.assert_allclose(json.loads(r.stdout)["position"], data["position"], atol=1e-6)
+
+
+def test_ctrl_c_mid_move_stops_smoothly_and_holds(tmp_path):
+    link = str(tmp_path / "omx")
+    with sim_bus_process(link):
+        proc = subprocess.Popen([sys.executable, "-m", "robokin", "move", str(OMX), "150", "-150", "80", "--port",
+                                 link, "--duration", "4"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+        time.sleep(1.5)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+        assert proc.returncode == 130, err
+        assert "holds" in err and "torque on" in err and "Traceback" not in err
+        with DynamixelBus(link) as bus:
+            ids = [11, 12, 13, 14]
+            assert all(bus.read(i, Register.TORQUE_ENABLE) == 1 for i in ids)
+            a = bus.sync_read(Register.PRESENT_POSITION, ids)
+            time.sleep(0.5)
+            b = bus.sync_read(Register.PRESENT_POSITION, ids)
+            assert a == b  # holding still
+        arm = robokin.load_arm(OMX)
+        q = np.array([(b[i] - 2048) * 2 * np.pi / 4096 for i in ids])
+        assert np.linalg.norm(arm.fk(q)[:3, 3] * 1000 - [150, -150, 80]) > 20  # stopped on the way
+
+
+def test_cli_move_home_pose_torque_in_process(capsys):
+    code = run(["move", str(OMX), "200", "0", "100", "--sim", "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["reached"] and data["units"] == {"length": "mm", "angle": "deg"}
+    assert run(["home", str(OMX), "--sim"]) == 0
+    assert "reached" in capsys.readouterr().out
+    assert run(["pose", str(OMX), "--sim", "--json"]) == 0
+    pose = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(pose["position"], [274.0, 0.0, 205.0], atol=0.5)
+    assert run(["torque", "on", str(OMX), "--sim"]) == 0
+    assert "torque on" in capsys.readouterr().out
+    assert run(["torque", "off", str(OMX), "--sim"]) == 0
+    assert "a raised arm will fall" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("argv", "code", "needle"), [
+    (["move", str(OMX), "2000", "0", "0", "--sim"], 1, "unreachable"),
+    (["move", str(OMX), "200", "0", "100", "--sim", "--duration", "0.01"], 1, "needs at least"),
+    (["move", str(OMX), "200", "0", "nan", "--sim"], 2, "finite"),
+    (["move", str(OMX), "200", "0", "100", "--sim", "--port", "/dev/null"], 2, "not allowed with"),
+    (["move", str(CONFIGS / "ur5.yaml"), "300", "0", "100", "--sim"], 2, "names no servos"),
+    (["move", str(OMX), "200", "0", "100", "--port", "/nonexistent/tty"], 1, "cannot open"),
+])
+def test_move_errors_are_one_line(capsys, argv, code, needle):
+    got = run(argv)
+    err = capsys.readouterr().err
+    assert got == code and needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_python_session_api_context_manager():
+    session = connect(OMX, sim=True)
+    with session:
+        q = session.read_joints()
+        np.testing.assert_allclose(q, 0.0, atol=1e-9)
+        rep = session.move_joints(np.radians([10, -20, 30, 0]))
+        assert rep.reached
+    session.close()  # idempotent
+    assert not session.bus.is_open
+    assert os.environ.get("never") is None
