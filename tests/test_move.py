@@ -4,7 +4,6 @@ Arrival is checked by reading the servos independently; limits from the recorded
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -238,4 +237,3 @@ def test_python_session_api_context_manager():
         assert rep.reached
     session.close()  # idempotent
     assert not session.bus.is_open
-    assert os.environ.get("never") is None
