@@ -5,6 +5,7 @@
     python3 tools/dev.py test [PYTEST ARGS] # make .venv if needed, install robokin[test], run ruff + pytest
     python3 tools/dev.py bench-ik [ARGS]   # run tools/bench_ik.py inside the venv
     python3 tools/dev.py bench-bus [ARGS]  # run tools/bench_bus.py inside the venv
+    python3 tools/dev.py bench-move [ARGS] # run tools/bench_move.py inside the venv
 
 The virtual environment lives in ``.venv`` beside ``pyproject.toml``. It is (re)installed whenever
 ``pyproject.toml`` changes, so a fresh clone and an old checkout behave the same.
@@ -64,10 +65,10 @@ def main(argv: list[str]) -> int:
             _say("pytest collected no tests: that is a failure here")
             return 1
         return rc
-    if verb in ("bench-ik", "bench-bus"):
+    if verb in ("bench-ik", "bench-bus", "bench-move"):
         script = ROOT / "tools" / f"{verb.replace('-', '_')}.py"
         return subprocess.call([str(PY), str(script), *rest], cwd=ROOT, env=env)
-    print(f"unknown verb {verb!r}; choose one of: robokin, test, bench-ik, bench-bus", file=sys.stderr)
+    print(f"unknown verb {verb!r}; choose one of: robokin, test, bench-ik, bench-bus, bench-move", file=sys.stderr)
     return 2
 
 

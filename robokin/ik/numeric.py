@@ -15,12 +15,12 @@ starts from a random joint vector (seeded, so results are reproducible) until ``
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from operator import mul
 
 import numpy as np
-from scipy.linalg.lapack import dposv
 
 from robokin.chain import Chain, ScalarState
 from robokin.ik.result import IKOptions, Solver, Target
@@ -87,6 +87,14 @@ def _lm_step_3(J: list[list[float]], e: list[float], lam: float) -> list[float] 
     return [u * y0 + v * y1 + w * y2 for u, v, w in zip(r0, r1, r2)]
 
 
+@functools.cache
+def _dposv():
+    """LAPACK's dposv, imported on first use (importing scipy.linalg costs ~150 ms of CLI start-up)."""
+    from scipy.linalg.lapack import dposv
+
+    return dposv
+
+
 def lm_step(J: list[list[float]], e: list[float], lam: float) -> list[float] | None:
     """Damped least-squares step ``Jᵀ(JJᵀ + λI)⁻¹e``, or the equal n×n form ``(JᵀJ + λI)⁻¹Jᵀe`` when
     n ≤ m (the smaller system is solved, by LAPACK's Cholesky ``dposv``: numpy's ``solve`` costs five
@@ -94,6 +102,7 @@ def lm_step(J: list[list[float]], e: list[float], lam: float) -> list[float] | N
     m, n = len(J), len(J[0])
     if m == 3 and n >= 3:  # position-only: a 3×3 system is cheaper in floats than one numpy call
         return _lm_step_3(J, e, lam)
+    dposv = _dposv()
     Ja = np.array(J)
     if n > m:
         A = Ja @ Ja.T
