@@ -216,7 +216,7 @@ class Arm:
             return IKResult(q=q_seed.copy(), success=False, position_error=float("nan"),
                             orientation_error=None if tgt.position_only else float("nan"),
                             iterations=0, reason=why, searches=0, method="reach bound")
-        closed = self._ik_closed_form(tgt, q_seed, opts, all_solutions)
+        closed = self._ik_closed_form(tgt, q_seed, opts, all_solutions) if opts.closed_form else None
         if closed is not None:
             return closed
         out = search(self.chain, tgt, q_seed, opts, want_all=all_solutions)

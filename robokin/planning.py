@@ -18,6 +18,11 @@ import numpy as np
 from robokin.arm import Arm
 from robokin.errors import RobokinError
 
+MAX_STEP_RAD = 0.35
+"""The largest joint change between two waypoints of a straight line that is still one continuous motion
+(rad or m); more means IK switched branch, which no duration can make smooth."""
+MAX_DURATION_S = 300.0
+"""A straight line that would need longer than this inside the joint limits is refused."""
 QUINTIC_PEAK_VEL = 1.875
 QUINTIC_PEAK_ACC = 10.0 / math.sqrt(3.0)
 
@@ -127,10 +132,15 @@ def linear_move(arm: Arm, q_start: np.ndarray, T_goal: np.ndarray | None, p_goal
                 target[:3, 3] = p
             else:
                 target = p
-            res = arm.ik(target, q0=np.clip(q_prev, arm.lower, arm.upper), max_searches=1)
+            res = arm.ik(target, q0=np.clip(q_prev, arm.lower, arm.upper), max_searches=1, closed_form=False)
             if not res.success:
                 raise PlanningError(f"the straight line leaves the reachable workspace at {s[k]:.0%} of the way "
                                     f"({res.reason})")
+            jump = np.abs(res.q - q_prev)
+            if np.any(jump > MAX_STEP_RAD):
+                raise PlanningError(f"the straight line needs a change of configuration at {s[k]:.0%} of the way "
+                                    f"(joint {arm.joint_names[int(np.argmax(jump))]!r} would jump); move in joint "
+                                    "space instead (without --linear)")
             q[k] = q_prev = res.q
         traj = Trajectory(t, q)
         v = np.max(np.abs(traj.velocities()), axis=0) if len(t) > 1 else np.zeros(arm.dof)
@@ -143,4 +153,6 @@ def linear_move(arm: Arm, q_start: np.ndarray, T_goal: np.ndarray | None, p_goal
             raise PlanningError(f"a {duration_s:.3g} s straight line would exceed the joint limits by "
                                 f"{stretch:.2f}×; allow about {duration_s * stretch:.3g} s")
         T *= stretch * 1.05
+        if T > MAX_DURATION_S:
+            break
     raise PlanningError("no duration keeps the straight line within the joint limits (a singularity on the way?)")

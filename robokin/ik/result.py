@@ -26,7 +26,8 @@ class IKOptions:
     ``max_iterations`` bounds one search (from one seed); ``max_searches`` bounds the restarts (the first
     search starts at ``q0``, the others at random joint vectors from a generator seeded with ``seed``, so
     the same call gives the same answer); ``timeout_s`` bounds the wall time of one solve.
-    The LM damping is ``λ = error_damping · ½‖e‖² + damping`` (Sugihara: ``error_damping = 1`` and a small
+    ``closed_form=False`` skips the closed forms: a numerical search from ``q0`` stays on ``q0``'s branch,
+    which IK along a path needs. The LM damping is ``λ = error_damping · ½‖e‖² + damping`` (Sugihara: ``error_damping = 1`` and a small
     constant ``damping`` = w̄_N).
     """
 
@@ -41,6 +42,7 @@ class IKOptions:
     progress: float = 0.7
     solver: Solver = Solver.LM
     seed: int = 0
+    closed_form: bool = True
 
     def __post_init__(self) -> None:
         if not 0 < self.progress <= 1:
