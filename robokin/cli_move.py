@@ -70,6 +70,35 @@ def _progress(enabled: bool):
     return prog, (lambda f: prog.update(task, completed=f))
 
 
+def _print_joints(con: Any, session: ArmSession, joints_cfg: list[float]) -> None:
+    _, _, lu, au = _units(session)
+    for i, (name, v) in enumerate(zip(session.arm.joint_names, joints_cfg)):
+        unit = au if session.arm.spec.joints[i].is_revolute else lu
+        con.print(f"  {name:<16} {v:>10.4g} {unit}")
+
+
+def _run_motion(args: argparse.Namespace, session: ArmSession, verb: str, motion: Any) -> int:
+    """Run ``motion(progress_callback) -> MoveReport`` with a progress bar on a terminal; Ctrl-C → 130 with
+    where the arm holds; a stop mid-move → one-line error; else the report."""
+    prog, cb = _progress(not args.json and sys.stderr.isatty())
+    try:
+        if prog:
+            prog.start()
+        rep = motion(cb)
+    except MoveInterruptedError as exc:
+        if prog:
+            prog.stop()
+        print(f"robokin {verb}: {exc}; joints {_joints_out(session, exc.joints)}", file=sys.stderr)
+        return 130
+    except MotionError as exc:
+        where = f"; last seen at {_where(session, exc.joints)}" if exc.joints is not None else ""
+        raise MoveCliError(f"{exc}{where}", 1) from None
+    finally:
+        if prog:
+            prog.stop()
+    return _report(args, session, rep, verb)
+
+
 def _report(args: argparse.Namespace, session: ArmSession, rep: MoveReport, verb: str) -> int:
     m_per, rad_per, lu, au = _units(session)
     out: dict[str, Any] = {
@@ -92,9 +121,7 @@ def _report(args: argparse.Namespace, session: ArmSession, rep: MoveReport, verb
         con.print(f"{session.arm.name}: {state} [{', '.join(f'{v:.4g}' for v in out['position'])}] {lu} "
                   f"(error {out['error']:.3g} {lu}, {rep.duration_s:.2f} s, {rep.cycles} waypoints at "
                   f"{rep.achieved_rate_hz:.0f} Hz)")
-        for i, (name, v) in enumerate(zip(session.arm.joint_names, out["joints"])):
-            unit = au if session.arm.spec.joints[i].is_revolute else lu
-            con.print(f"  {name:<16} {v:>10.4g} {unit}")
+        _print_joints(con, session, out["joints"])
     if not rep.reached:
         print(f"robokin {verb}: the tool stopped {out['error']:.3g} {lu} from the target (tolerance "
               f"{args.tolerance:g} {lu})", file=sys.stderr)
@@ -121,26 +148,8 @@ def cmd_move(args: argparse.Namespace) -> int:
         q_now = session.read_joints()
         _, traj = session.plan_to(target, q_now, linear=args.linear, rate_hz=args.rate,
                                   duration_s=args.duration, speed_m_s=args.speed * m_per if args.speed else None)
-        prog, cb = _progress(not args.json and sys.stderr.isatty())
-        try:
-            if prog:
-                prog.start()
-            rep = session.follow(traj, target, tolerance_m=args.tolerance * m_per, rate_hz=args.rate, progress=cb,
-                                 t_start=t_start)
-        except MoveInterruptedError as exc:
-            if prog:
-                prog.stop()
-            print(f"robokin move: {exc}; joints {_joints_out(session, exc.joints)}", file=sys.stderr)
-            return 130
-        except MotionError as exc:
-            if prog:
-                prog.stop()
-            where = f"; last seen at {_where(session, exc.joints)}" if exc.joints is not None else ""
-            raise MoveCliError(f"{exc}{where}", 1) from None
-        finally:
-            if prog:
-                prog.stop()
-        return _report(args, session, rep, "move")
+        return _run_motion(args, session, "move", lambda cb: session.follow(
+            traj, target, tolerance_m=args.tolerance * m_per, rate_hz=args.rate, progress=cb, t_start=t_start))
 
 
 def cmd_pose(args: argparse.Namespace) -> int:
@@ -155,30 +164,17 @@ def cmd_pose(args: argparse.Namespace) -> int:
             return 0
         con = console()
         con.print(f"{session.arm.name}: tool at [{', '.join(f'{v:.4g}' for v in out['position'])}] {lu}")
-        for i, (name, v) in enumerate(zip(session.arm.joint_names, out["joints"])):
-            unit = au if session.arm.spec.joints[i].is_revolute else lu
-            con.print(f"  {name:<16} {v:>10.4g} {unit}")
+        _print_joints(con, session, out["joints"])
     return 0
 
 
 def cmd_home(args: argparse.Namespace) -> int:
     with _session(args) as session:
-        _default_tolerance(args, session.arm.spec.length_unit.to_si)
-        prog, cb = _progress(not args.json and sys.stderr.isatty())
-        try:
-            if prog:
-                prog.start()
-            rep = session.move_joints(session.arm.home_q(), rate_hz=args.rate, duration_s=args.duration,
-                                      tolerance_m=args.tolerance * session.arm.spec.length_unit.to_si, progress=cb)
-        except MoveInterruptedError as exc:
-            print(f"robokin home: {exc}", file=sys.stderr)
-            return 130
-        except MotionError as exc:
-            raise MoveCliError(str(exc), 1) from None
-        finally:
-            if prog:
-                prog.stop()
-        return _report(args, session, rep, "home")
+        m_per = session.arm.spec.length_unit.to_si
+        _default_tolerance(args, m_per)
+        return _run_motion(args, session, "home", lambda cb: session.move_joints(
+            session.arm.home_q(), rate_hz=args.rate, duration_s=args.duration, tolerance_m=args.tolerance * m_per,
+            progress=cb))
 
 
 def cmd_torque(args: argparse.Namespace) -> int:
