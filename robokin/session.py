@@ -27,11 +27,11 @@ from drivers.bus import DynamixelBus
 from drivers.control_table import Register, model
 from drivers.errors import CommunicationError, DriverError, HardwareAlertError
 from drivers.joints import JointMapping
-from drivers.sim.bus import Clock
+from drivers.sim.bus import Clock, SimBus
 from drivers.sim.port import register, unregister
 from robokin.arm import Arm, load_arm
 from robokin.errors import ConfigError, RobokinError
-from robokin.planning import Trajectory, joint_move, linear_move
+from robokin.planning import Trajectory, joint_move, linear_move, min_duration_s
 from robokin.simulated import bus_settings, sim_bus_for
 
 DEFAULT_RATE_HZ = 100.0
@@ -84,9 +84,12 @@ class ArmSession:
     """An :class:`Arm` on a :class:`DynamixelBus`. Use as a context manager; ``close()`` is idempotent and
     leaves torque as it is (turning it off would drop a raised arm)."""
 
-    def __init__(self, arm: Arm, bus: DynamixelBus, on_close: Callable[[], None] | None = None) -> None:
+    def __init__(self, arm: Arm, bus: DynamixelBus, on_close: Callable[[], None] | None = None,
+                 sim: SimBus | None = None) -> None:
         self.arm = arm
         self.bus = bus
+        self.sim = sim
+        """The in-process simulated bus behind ``bus`` (``connect(..., sim=True)``), else None."""
         self._on_close = on_close
         self.mappings = self._mappings()
         self.ids = [m.servo_id for m in self.mappings]
@@ -197,8 +200,6 @@ class ArmSession:
         dur = duration_s
         if dur is None and speed_m_s:
             dist = float(np.linalg.norm(self.arm.fk(res.q)[:3, 3] - self.arm.fk(q_seed)[:3, 3]))
-            from robokin.planning import min_duration_s
-
             dur = max(dist / speed_m_s, min_duration_s(res.q - q_seed, self.v_max, self.a_max))
         return res.q, joint_move(self.arm, q_seed, res.q, self.v_max, self.a_max, rate_hz, dur)
 
@@ -347,6 +348,7 @@ def connect(config: str | Path | Arm, *, port: str | None = None, sim: bool = Fa
     rate, protocol = bus_settings(spec)
     rate = baudrate or rate
     on_close = None
+    sim_bus: SimBus | None = None
     if sim:
         sim_bus = sim_bus_for(spec, faults=sim_faults, clock=Clock(1.0), wire_timing=wire_timing)
         name = f"{spec.name}-{id(sim_bus)}"
@@ -364,9 +366,7 @@ def connect(config: str | Path | Arm, *, port: str | None = None, sim: bool = Fa
     bus = DynamixelBus(port_name, baudrate=rate, protocol=protocol)
     try:
         bus.open()
-        session = ArmSession(arm, bus, on_close)
-        if sim:
-            session.sim = sim_bus  # type: ignore[attr-defined]
+        session = ArmSession(arm, bus, on_close, sim=sim_bus)
         if check:
             session.check()
     except BaseException:
