@@ -129,13 +129,18 @@ class ArmSession:
         return np.array(v), np.array(a)
 
     def check(self) -> None:
-        """Every configured servo answers with its configured model (one error lists all that do not), and
-        answers every instruction (Status Return Level 2)."""
+        """Every configured servo answers with its configured model (one error lists all that do not), and is
+        set up as a streaming arm needs: Status Return Level 2 (every instruction answered, so writes are
+        confirmed) and Return Delay Time 0 (the default 0.5 ms per reply would take 3 ms of every 6-servo sync
+        read; an EEPROM item, so it is changed only while torque is off)."""
         self.bus.connect({m.servo_id: m.model.name for m in self.mappings})
         for m in self.mappings:
             if m.model.has(Register.STATUS_RETURN_LEVEL) and \
                     self.bus.read(m.servo_id, Register.STATUS_RETURN_LEVEL) != 2:
                 self.bus.write(m.servo_id, Register.STATUS_RETURN_LEVEL, 2)
+            if self.bus.read(m.servo_id, Register.RETURN_DELAY_TIME) != 0 and \
+                    self.bus.read(m.servo_id, Register.TORQUE_ENABLE) == 0:
+                self.bus.write(m.servo_id, Register.RETURN_DELAY_TIME, 0)
 
     def close(self) -> None:
         self.bus.close()

@@ -64,6 +64,7 @@ def test_move_in_process_arrives_and_reports_read_back_position():
         np.testing.assert_allclose(rep.joints, q_servos, atol=1e-9)  # reported = what the servos say
         np.testing.assert_allclose(session.arm.fk(q_servos)[:3, 3], target, atol=0.002)
         assert all(session.sim.servo(i).get(Register.TORQUE_ENABLE) == 1 for i in session.ids)
+        assert all(session.sim.servo(i).get(Register.RETURN_DELAY_TIME) == 0 for i in session.ids)  # set up
         assert rep.cycles > 10 and rep.achieved_rate_hz > 50
 
 
