@@ -107,8 +107,21 @@ def _g(v: float) -> str:
 
 
 # ---------------------------------------------------------------------------- check
+def _check_servo_models(arm: Arm) -> None:
+    """Every configured servo model must be one the drivers have a control table for."""
+    from drivers.control_table import model
+
+    for i, j in enumerate(arm.spec.joints):
+        if j.servo is not None:
+            try:
+                model(j.servo.model)
+            except DriverError as exc:
+                raise ConfigError(str(exc), path=arm.spec.path, key=f"joints[{i}].servo.model") from None
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     arm = load_arm(args.config)
+    _check_servo_models(arm)
     u = Units(arm)
     spec = arm.spec
     centre = arm.reach_centre_m

@@ -30,6 +30,14 @@ def test_check_prints_table_and_reach(capsys):
         assert part in out
 
 
+def test_check_refuses_unknown_servo_models(capsys, tmp_path):
+    cfg = tmp_path / "arm.yaml"
+    cfg.write_text("name: x\njoints:\n  - {name: a, type: revolute, a: 0.1, limits: [-90, 90], "
+                   "servo: {id: 1, model: XM430-W999}}\n")
+    code, out, err = cli(capsys, "check", str(cfg))
+    assert code == 2 and "joints[0].servo.model" in err and "did you mean XM430-W" in err
+
+
 def test_check_json(capsys):
     code, out, _ = cli(capsys, "check", UR5, "--json")
     data = json.loads(out)
