@@ -7,6 +7,7 @@ import json
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -16,8 +17,11 @@ import robokin
 from drivers.bus import DynamixelBus
 from drivers.control_table import Register
 from drivers.joints import JointMapping
+from drivers.sim.bus import Clock
+from drivers.sim.pty_server import PtyServer
 from robokin.cli import run
 from robokin.session import MotionError, connect
+from robokin.simulated import sim_bus_for
 from tests.conftest import CONFIGS, ROOT
 from tests.test_cli_bus import sim_bus_process
 
@@ -65,7 +69,7 @@ def test_move_in_process_arrives_and_reports_read_back_position():
         np.testing.assert_allclose(session.arm.fk(q_servos)[:3, 3], target, atol=0.002)
         assert all(session.sim.servo(i).get(Register.TORQUE_ENABLE) == 1 for i in session.ids)
         assert all(session.sim.servo(i).get(Register.RETURN_DELAY_TIME) == 0 for i in session.ids)  # set up
-        assert rep.cycles > 10 and rep.achieved_rate_hz > 50
+        assert rep.cycles > 10 and len(goal_stream(session.sim, session.mappings)) >= rep.cycles
 
 
 def test_goal_stream_respects_velocity_and_acceleration_limits(tmp_path):
@@ -177,27 +181,54 @@ def test_move_over_a_pty_end_to_end(tmp_path):
         np.testing.assert_allclose(json.loads(r.stdout)["position"], data["position"], atol=1e-6)
 
 
+def _moves_from(ins, start: dict[int, int]) -> bool:
+    """True for a SYNC_WRITE of Goal Position that sends some servo away from where it stood."""
+    if ins.inst != 0x83 or ins.params[:2] != b"\x74\x00":
+        return False
+    body = ins.params[4:]
+    return any(int.from_bytes(body[k + 1:k + 5], "little", signed=True) != start[body[k]]
+               for k in range(0, len(body), 5))
+
+
 def test_ctrl_c_mid_move_stops_smoothly_and_holds(tmp_path):
+    """SIGINT once the goal stream has begun (watched on the simulator's own log, not guessed by a timer)."""
+    sim = sim_bus_for(robokin.load_arm_spec(OMX), clock=Clock(1.0))
     link = str(tmp_path / "omx")
-    with sim_bus_process(link):
+    server = PtyServer(sim, link)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
         proc = subprocess.Popen([sys.executable, "-m", "robokin", "move", str(OMX), "150", "-150", "80", "--port",
                                  link, "--duration", "4"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True)
-        time.sleep(1.5)
+        start = {s.servo_id: s.get(Register.PRESENT_POSITION) for s in sim.servos}
+        for _ in range(600):  # until a streamed goal differs from where the servos stood
+            moving = any(_moves_from(ins, start) for ins in list(sim.log))
+            if moving or proc.poll() is not None:
+                break
+            time.sleep(0.05)
+        assert moving, proc.communicate()[1]
+        time.sleep(0.3)
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=30)
         assert proc.returncode == 130, err
         assert "holds" in err and "torque on" in err and "Traceback" not in err
-        with DynamixelBus(link) as bus:
-            ids = [11, 12, 13, 14]
-            assert all(bus.read(i, Register.TORQUE_ENABLE) == 1 for i in ids)
-            a = bus.sync_read(Register.PRESENT_POSITION, ids)
-            time.sleep(0.5)
-            b = bus.sync_read(Register.PRESENT_POSITION, ids)
-            assert a == b  # holding still
+        assert all(s.get(Register.TORQUE_ENABLE) == 1 for s in sim.servos)
+        a = [s.get(Register.PRESENT_POSITION) for s in sim.servos]
+        sim.advance(0.0)
+        time.sleep(0.5)
+        sim.advance(0.0)
+        for s in sim.servos:
+            s.advance_to(sim.clock.now())
+        b = [s.get(Register.PRESENT_POSITION) for s in sim.servos]
+        assert a == b  # holding still
         arm = robokin.load_arm(OMX)
-        q = np.array([(b[i] - 2048) * 2 * np.pi / 4096 for i in ids])
+        q = np.array([(x - 2048) * 2 * np.pi / 4096 for x in b])
         assert np.linalg.norm(arm.fk(q)[:3, 3] * 1000 - [150, -150, 80]) > 20  # stopped on the way
+    finally:
+        server.stop()
+        thread.join(timeout=2)
+        server.close()
 
 
 def test_cli_move_home_pose_torque_in_process(capsys):

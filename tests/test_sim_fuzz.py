@@ -3,14 +3,12 @@ well-formed packet afterwards must still be answered."""
 
 from __future__ import annotations
 
-import time
-
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from drivers.sim import SimBus
 from drivers.sim import protocol as proto
-from drivers.sim.bus import Clock
+from drivers.sim.bus import MAX_PACKET_LEN, Clock
 from tests.bus_helpers import make_servos
 
 PING1 = proto.packet2(1, 0x01)
@@ -61,11 +59,10 @@ edits = st.lists(st.tuples(st.integers(0, 2), st.integers(0, 10_000), st.integer
 @given(st.lists(st.binary(max_size=300), max_size=8))
 def test_random_bytes_never_crash_or_block(chunks):
     bus = fresh()
-    t0 = time.perf_counter()
     for chunk in chunks:
         bus.feed(chunk, 1_000_000)
     assert answers_ping(bus, PING1)
-    assert time.perf_counter() - t0 < 5.0  # a guard against a hang, not a performance assertion
+    assert len(bus._rx) <= MAX_PACKET_LEN + 7  # the parser keeps no more than one frame's worth pending
 
 
 @settings(max_examples=300, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])

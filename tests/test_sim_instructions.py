@@ -3,12 +3,12 @@ asserted on the simulated servo itself (not on a mock)."""
 
 from __future__ import annotations
 
-import time
-
 import dynamixel_sdk as sdk
 import pytest
 
 from drivers.control_table import Register
+from drivers.sim import SimBus
+from drivers.sim import protocol as proto
 from drivers.sim.bus import Clock
 from tests.bus_helpers import make_servos, packet_handler, sdk_port, sim_url
 
@@ -177,20 +177,20 @@ def test_unknown_instruction_and_broadcast_read_get_no_or_error_reply(trio):
 
 
 def test_wire_timing_and_return_delay_time():
+    """With wire timing a reply becomes readable after the request's bytes, the Return Delay Time and the
+    reply's bytes (10 bits a byte): checked on the simulator's own clock, frozen, not on the host's."""
     servos = make_servos("XM430-W350", (1,))
-    with sim_url(servos, wire_timing=True, clock=Clock(1.0)) as (sim, url), sdk_port(url) as port:
-        ph = packet_handler()
-        t0 = time.perf_counter()
-        for _ in range(20):
-            assert ph.ping(port, 1)[1] == OK
-        default = (time.perf_counter() - t0) / 20
-        ph.write1ByteTxRx(port, 1, 9, 0)  # Return Delay Time 0 (default 250 × 2 µs = 0.5 ms)
-        t0 = time.perf_counter()
-        for _ in range(20):
-            assert ph.ping(port, 1)[1] == OK
-        fast = (time.perf_counter() - t0) / 20
-        # 10 + 14 bytes at 1 Mbps = 0.24 ms on the wire; the default delay adds 0.5 ms
-        assert default > 0.7e-3 and fast > 0.2e-3 and default - fast > 0.3e-3
+    sim = SimBus(servos, wire_timing=True, clock=Clock(None))
+    ping = proto.packet2(1, 0x01)
+    ((t_default, reply),) = sim.feed(ping, 1_000_000)
+    assert t_default == pytest.approx((10 + 250 * 0.2 + 14) * 10e-6)  # 10 B in, 500 µs, 14 B out
+    sim.clock.advance(1.0)
+    servos[0].set(Register.RETURN_DELAY_TIME, 0)
+    ((t_fast, _),) = sim.feed(ping, 1_000_000)
+    assert t_fast == pytest.approx(1.0 + (10 + 14) * 10e-6)
+    # the wire carries one thing at a time: a request sent while a reply is still on it waits for it
+    ((t2, _),) = sim.feed(ping, 1_000_000)
+    assert t2 == pytest.approx(t_fast + (10 + 14) * 10e-6)
 
 
 def test_protocol1_ax_instructions():
