@@ -214,13 +214,14 @@ def test_ctrl_c_mid_move_stops_smoothly_and_holds(tmp_path):
         assert proc.returncode == 130, err
         assert "holds" in err and "torque on" in err and "Traceback" not in err
         assert all(s.get(Register.TORQUE_ENABLE) == 1 for s in sim.servos)
-        a = [s.get(Register.PRESENT_POSITION) for s in sim.servos]
-        sim.advance(0.0)
+        def present() -> list[int]:
+            sim.advance(0.0)  # run the motion model up to now, then read what the servos report
+            return [s.get(Register.PRESENT_POSITION) for s in sim.servos]
+
+        time.sleep(0.2)  # the last goals of the stop ramp have been reached
+        a = present()
         time.sleep(0.5)
-        sim.advance(0.0)
-        for s in sim.servos:
-            s.advance_to(sim.clock.now())
-        b = [s.get(Register.PRESENT_POSITION) for s in sim.servos]
+        b = present()
         assert a == b  # holding still
         arm = robokin.load_arm(OMX)
         q = np.array([(x - 2048) * 2 * np.pi / 4096 for x in b])
