@@ -107,7 +107,7 @@ def cmd_servo(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------------------------- sim-bus
 def cmd_sim_bus(args: argparse.Namespace) -> int:
     from drivers.sim.bus import Clock
-    from drivers.sim.pty_server import PtyServer
+    from drivers.sim.pty_server import PtyServer, raise_priority
     from robokin.config import load_arm_spec
     from robokin.simulated import bus_settings, parse_faults, sim_bus_for
 
@@ -130,8 +130,9 @@ def cmd_sim_bus(args: argparse.Namespace) -> int:
 
     old = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     ids = ", ".join(f"{s.servo_id} ({s.model.name})" for s in bus.servos)
+    priority = raise_priority()
     print(f"simulating {spec.name}: servos {ids} at {baudrate} bit/s, protocol {protocol}, on {server.link} "
-          f"-> {server.slave_name}; Ctrl-C stops", file=sys.stderr, flush=True)
+          f"-> {server.slave_name} ({priority}); Ctrl-C stops", file=sys.stderr, flush=True)
     try:
         server.serve_forever()
     finally:

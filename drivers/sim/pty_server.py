@@ -17,6 +17,23 @@ _SPEEDS = {getattr(termios, name): int(name[1:]) for name in dir(termios)
            if name.startswith("B") and name[1:].isdigit()}
 
 
+def raise_priority() -> str:
+    """Ask the OS to run this process ahead of ordinary ones, so that replies leave within the SDK's ~35 ms
+    status timeout even on a loaded machine: real-time round-robin scheduling where allowed (root), else a
+    higher nice level, else nothing. Returns what was applied. The server blocks in select() between
+    packets, so a higher priority costs the machine nothing while it is idle."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(10))
+        return "real-time scheduling (SCHED_RR 10)"
+    except (AttributeError, PermissionError, OSError):
+        pass
+    try:
+        os.nice(-10)
+        return "nice -10"
+    except (AttributeError, PermissionError, OSError):
+        return "normal priority (could not raise it)"
+
+
 class PtyServer:
     """``link`` → the pty slave; :meth:`serve_forever` answers until :meth:`stop`."""
 
