@@ -201,16 +201,14 @@ class DynamixelBus:
         def once() -> tuple[int, int]:
             number, result, error = self._ph.ping(port, servo_id)
             self._check(result, error & 0x7F if self.protocol == 2 else error, servo_id, "ping")
-            firmware = 0
-            if self.protocol == 2:
-                fw, r2, _ = self._ph.read1ByteTxRx(port, servo_id, 6)
-                firmware = fw if r2 == sdk.COMM_SUCCESS else 0
-            else:
-                fw, r2, _ = self._ph.read1ByteTxRx(port, servo_id, 2)
-                firmware = fw if r2 == sdk.COMM_SUCCESS else 0
-            return number, firmware
+            return number, self._firmware(servo_id)
 
         return self._retry(once)
+
+    def _firmware(self, servo_id: int) -> int:
+        """Firmware Version (address 6 on Protocol 2.0, 2 on 1.0); 0 if it cannot be read."""
+        fw, result, _ = self._ph.read1ByteTxRx(self._require(), servo_id, 6 if self.protocol == 2 else 2)
+        return fw if result == sdk.COMM_SUCCESS else 0
 
     def scan(self, ids: Iterable[int] | None = None, all_baudrates: bool = False,
              progress=None) -> list[ScanHit]:
@@ -235,9 +233,8 @@ class DynamixelBus:
                     for sid in (ids if ids is not None else range(0, 253)):
                         number, result, _error = self._ph.ping(port, sid)
                         if result == sdk.COMM_SUCCESS:
-                            fw, r2, _ = self._ph.read1ByteTxRx(port, sid, 2)
                             name = MODELS_BY_NUMBER[number].name if number in MODELS_BY_NUMBER else "unknown"
-                            hits.append(ScanHit(sid, number, name, fw if r2 == sdk.COMM_SUCCESS else 0, rate, 1))
+                            hits.append(ScanHit(sid, number, name, self._firmware(sid), rate, 1))
         finally:
             if self.baudrate != own:
                 self.set_baudrate(own)

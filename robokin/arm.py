@@ -222,15 +222,14 @@ class Arm:
         out = search(self.chain, tgt, q_seed, opts, want_all=all_solutions)
         sols = self._nearest_first([q for q, _, _ in out.solutions], q_seed)
         if sols:
-            # wrapping by 2π moves no link, so the errors of the first converged vector stand for all
-            q, pos, ang = sols[0], out.solutions[0][1], out.solutions[0][2]
-            success, reason = True, "converged"
-        else:
-            q = out.best_q if out.best_q is not None else q_seed
-            pos, ang = out.best_pos, out.best_angle
+            q, success, reason = sols[0], True, "converged"
+            if len(out.solutions) == 1:  # wrapping by 2π moves no link: the search's own errors stand
+                pos, ang = out.solutions[0][1], out.solutions[0][2]
+            else:  # the nearest of several need not be the one found first
+                pos, ang = self._errors(q, tgt)
+        else:  # every search evaluates its seed, so there is always a best attempt
+            q, pos, ang = out.best_q, out.best_pos, out.best_angle
             success, reason = False, out.reason
-        if out.best_q is None or (sols and len(out.solutions) > 1):
-            pos, ang = self._errors(q, tgt)
         return IKResult(q=q, success=success, position_error=pos,
                         orientation_error=None if tgt.position_only else ang,
                         iterations=out.iterations, reason=reason, searches=out.searches,

@@ -210,6 +210,10 @@ def cmd_fk(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------- ik
 def cmd_ik(args: argparse.Namespace) -> int:
+    if not args.timeout > 0:
+        raise CliError(f"--timeout must be > 0, got {args.timeout}")
+    if args.searches < 1:
+        raise CliError(f"--searches must be >= 1, got {args.searches}")
     arm = load_arm(args.config)
     u = Units(arm)
     xyz = [args.x, args.y, args.z]
@@ -342,10 +346,6 @@ def run(argv: Sequence[str] | None = None) -> int:
             parser.print_help()
             return EXIT_USAGE
         prog = f"robokin {args.verb}"
-        if getattr(args, "timeout", 1.0) is not None and not getattr(args, "timeout", 1.0) > 0:
-            raise CliError(f"--timeout must be > 0, got {args.timeout}")
-        if getattr(args, "searches", 1) < 1:
-            raise CliError(f"--searches must be >= 1, got {args.searches}")
         return int(args.func(args))
     except CliError as exc:
         print(f"{exc}" if str(exc).startswith("robokin") else f"{prog}: error: {exc}", file=sys.stderr)

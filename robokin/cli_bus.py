@@ -82,8 +82,10 @@ def cmd_servo(args: argparse.Namespace) -> int:
                 print(f"servo {args.id} {spec.register.value} := {value}")
         elif args.action == "reboot":
             bus.reboot(args.id)
-            print(f"servo {args.id} rebooted (torque is off)") if not args.json else _emit({"id": args.id,
-                                                                                            "rebooted": True})
+            if args.json:
+                _emit({"id": args.id, "rebooted": True})
+            else:
+                print(f"servo {args.id} rebooted (torque is off)")
         elif args.action == "list":
             rows = []
             for reg, spec in sorted(spec_model.registers.items(), key=lambda kv: kv[1].address):

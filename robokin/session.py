@@ -179,6 +179,10 @@ class ArmSession:
         ticks = self.read_ticks()
         self._write_goals({sid: ticks[sid] for sid in self.ids})
 
+    def _goal_ticks(self, q: np.ndarray) -> dict[int, int]:
+        """Joint values (rad / m) → {servo id: Goal Position ticks}, clamped to the limits."""
+        return {m.servo_id: m.to_ticks(v) for m, v in zip(self.mappings, q)}
+
     def _write_goals(self, goals: dict[int, int]) -> None:
         if self.bus.protocol == 2:
             self.bus.sync_write(Register.GOAL_POSITION, goals)
@@ -236,7 +240,7 @@ class ArmSession:
                progress: Callable[[float], None] | None = None, t_start: float | None = None) -> MoveReport:
         """Stream a planned trajectory and verify arrival (the motion part of :meth:`move_to`)."""
         t_start = time.perf_counter() if t_start is None else t_start
-        goals_ticks = [[m.to_ticks(v) for m, v in zip(self.mappings, q)] for q in traj.q]
+        goals_ticks = [self._goal_ticks(q) for q in traj.q]
         self.torque(True)
         fe_bound = np.array([DEFAULT_FOLLOWING_ERROR_M if m.prismatic else DEFAULT_FOLLOWING_ERROR_RAD
                              for m in self.mappings])
@@ -250,7 +254,7 @@ class ArmSession:
                 wait = t0 + traj.t_s[k] - time.perf_counter()
                 if wait > 0:
                     time.sleep(wait)
-                self._write_goals(dict(zip(self.ids, ticks)))
+                self._write_goals(ticks)
                 sent.append(traj.q[k])
                 q_read = self._read_or_stop(q_read)
                 lag = np.abs(q_read - traj.q[max(0, k - 2)])
@@ -302,7 +306,7 @@ class ArmSession:
 
     def _hold(self, q: np.ndarray) -> None:
         with contextlib.suppress(DriverError):
-            self._write_goals({m.servo_id: m.to_ticks(v) for m, v in zip(self.mappings, q)})
+            self._write_goals(self._goal_ticks(q))
 
     def _settle(self, q_read: np.ndarray) -> np.ndarray:
         deadline = time.perf_counter() + SETTLE_TIMEOUT_S
@@ -331,7 +335,7 @@ class ArmSession:
                     wait = t0 + stop.t_s[i] - time.perf_counter()
                     if wait > 0:
                         time.sleep(wait)
-                    self._write_goals({m.servo_id: m.to_ticks(x) for m, x in zip(self.mappings, q)})
+                    self._write_goals(self._goal_ticks(q))
             q_hold = self.read_joints()
             self._hold(q_hold)
             return q_hold

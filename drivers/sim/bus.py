@@ -298,6 +298,10 @@ class _Framing:
     def decode(pkt: bytes) -> tuple[int, int, bytes]:
         raise NotImplementedError
 
+    @staticmethod
+    def align(buf: bytearray) -> None:
+        """Move the front of ``buf`` (which starts with a header) to where the frame really begins."""
+
 
 class _Framing2(_Framing):
     @staticmethod
@@ -316,6 +320,11 @@ class _Framing2(_Framing):
 
 
 class _Framing1(_Framing):
+    @staticmethod
+    def align(buf: bytearray) -> None:
+        while len(buf) >= 3 and buf[2] == 0xFF:  # FF FF FF …: the header is the last two
+            del buf[:1]
+
     @staticmethod
     def total(buf: bytearray, j: int) -> int | None:
         n = buf[j + 3]
@@ -346,9 +355,7 @@ def _take_frames(buf: bytearray, f: _Framing) -> list[tuple[int, int, bytes, boo
             return frames
         if i:
             del buf[:i]
-        if f is _P1:
-            while len(buf) >= 3 and buf[2] == 0xFF:  # FF FF FF …: the header is the last two
-                del buf[:1]
+        f.align(buf)
         if len(buf) < f.head_len:
             return frames
         total = f.total(buf, 0)

@@ -50,6 +50,7 @@ class SimServo:
         self.set(Register.ID, servo_id)
         self.motion = MotionState(float(model.center_tick if position_ticks is None else position_ticks))
         self.registered: tuple[int, bytes] | None = None
+        self._p1_alarm = 0  # Protocol 1.0 alarm bits latched by trip(), carried by every status
         self.time_s = 0.0
         self.load_ticks_s2: float = 0.0
         # at power-up the goal is where the shaft is (so enabling torque does not move it)
@@ -291,8 +292,6 @@ class SimServo:
         self.motion.velocity = 0.0
         self.set(Register.GOAL_POSITION, round(self.reported(self.motion.position)))
         self._sync_present()
-
-    _p1_alarm = 0
 
     def status_error_bits(self) -> int:
         """The bits every status packet carries: the alert bit (P2) or the alarm bits (P1)."""
