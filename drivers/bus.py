@@ -35,7 +35,7 @@ from drivers.errors import (
     StatusError,
     decode_hardware_error,
 )
-from drivers.sim.port import URLPortHandler
+from drivers.port import URLPortHandler
 
 SCAN_BAUDRATES = (1_000_000, 57600, 115200, 2_000_000, 3_000_000, 4_000_000, 9600)
 """Baud rates ``scan(all_baudrates=True)`` tries, most common first (4.5 Mbps: not settable via the SDK)."""

@@ -16,10 +16,12 @@ from __future__ import annotations
 
 import contextlib
 import math
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,12 +29,13 @@ from drivers.bus import DynamixelBus
 from drivers.control_table import Register, model
 from drivers.errors import CommunicationError, DriverError, HardwareAlertError
 from drivers.joints import JointMapping
-from drivers.sim.bus import Clock, SimBus
-from drivers.sim.port import register, unregister
 from robokin.arm import Arm, load_arm
 from robokin.errors import ConfigError, RobokinError
 from robokin.planning import Trajectory, joint_move, linear_move, min_duration_s
-from robokin.simulated import bus_settings, sim_bus_for
+
+if TYPE_CHECKING:
+    from drivers.sim.bus import SimBus
+    from robokin.spec import ArmSpec
 
 DEFAULT_RATE_HZ = 100.0
 DEFAULT_MAX_ACCEL_RAD_S2 = 4.0
@@ -91,6 +94,15 @@ class ArmSession:
         self.sim = sim
         """The in-process simulated bus behind ``bus`` (``connect(..., sim=True)``), else None."""
         self._on_close = on_close
+        self.lock = threading.RLock()
+        """Held for every bus exchange and for a whole move: one thread talks to the servos at a time."""
+        self._stop_request = threading.Event()
+        self.moving = False
+        """True while a move streams (other threads: read :attr:`last_joints` instead of the bus)."""
+        self.last_joints: np.ndarray | None = None
+        """The most recent joint values read from the servos (rad / m), by any thread."""
+        self.last_read_s = 0.0
+        """``time.monotonic()`` of :attr:`last_joints`."""
         self.mappings = self._mappings()
         self.ids = [m.servo_id for m in self.mappings]
         self.v_max, self.a_max = self._limits()
@@ -162,14 +174,27 @@ class ArmSession:
 
     def read_joints(self) -> np.ndarray:
         """Present joint values (rad / m) from the servos."""
-        ticks = self.read_ticks()
-        return np.array([m.from_ticks(ticks[m.servo_id]) for m in self.mappings])
+        with self.lock:
+            ticks = self.read_ticks()
+        q = np.array([m.from_ticks(ticks[m.servo_id]) for m in self.mappings])
+        self.last_joints, self.last_read_s = q, time.monotonic()
+        return q
+
+    def stop(self) -> None:
+        """Ask a running move (in another thread) to decelerate at the acceleration limits and hold; it then
+        raises :class:`MoveInterruptedError`. Safe to call from any thread; does nothing when nothing moves."""
+        if self.moving:
+            self._stop_request.set()
 
     def tool_position_m(self, q: np.ndarray | None = None) -> np.ndarray:
         return self.arm.fk(self.read_joints() if q is None else q)[:3, 3]
 
     def torque(self, on: bool) -> None:
         """Torque on (after Goal = Present, so nothing jumps) or off for every joint."""
+        with self.lock:
+            self._torque(on)
+
+    def _torque(self, on: bool) -> None:
         if on:
             self._goal_equals_present()
         for sid in self.ids:
@@ -239,6 +264,18 @@ class ArmSession:
     def follow(self, traj: Trajectory, target: np.ndarray, *, tolerance_m: float, rate_hz: float,
                progress: Callable[[float], None] | None = None, t_start: float | None = None) -> MoveReport:
         """Stream a planned trajectory and verify arrival (the motion part of :meth:`move_to`)."""
+        with self.lock:
+            self._stop_request.clear()
+            self.moving = True
+            try:
+                return self._follow(traj, target, tolerance_m=tolerance_m, rate_hz=rate_hz, progress=progress,
+                                    t_start=t_start)
+            finally:
+                self.moving = False
+                self._stop_request.clear()
+
+    def _follow(self, traj: Trajectory, target: np.ndarray, *, tolerance_m: float, rate_hz: float,
+                progress: Callable[[float], None] | None = None, t_start: float | None = None) -> MoveReport:
         t_start = time.perf_counter() if t_start is None else t_start
         goals_ticks = [self._goal_ticks(q) for q in traj.q]
         self.torque(True)
@@ -266,6 +303,8 @@ class ArmSession:
                                       q_read)
                 if progress is not None:
                     progress(traj.t_s[k] / max(traj.duration_s, 1e-9))
+                if self._stop_request.is_set():
+                    raise KeyboardInterrupt
             elapsed = time.perf_counter() - t0
             q_read = self._settle(q_read)
         except KeyboardInterrupt:
@@ -344,6 +383,16 @@ class ArmSession:
             return q_read
 
 
+DEFAULT_BAUDRATE = 1_000_000
+
+
+def bus_settings(spec: ArmSpec) -> tuple[int, int]:
+    """(baud rate, protocol) of the arm's bus: the config's, else 1 Mbps and the servos' own protocol."""
+    servos = [j.servo for j in spec.joints if j.servo is not None]
+    protocol = spec.bus.protocol or (model(servos[0].model).protocol if servos else 2)
+    return spec.bus.baudrate or DEFAULT_BAUDRATE, protocol
+
+
 def connect(config: str | Path | Arm, *, port: str | None = None, sim: bool = False,
             baudrate: int | None = None, check: bool = True, sim_faults=None, wire_timing: bool = False
             ) -> ArmSession:
@@ -359,14 +408,9 @@ def connect(config: str | Path | Arm, *, port: str | None = None, sim: bool = Fa
     on_close = None
     sim_bus: SimBus | None = None
     if sim:
-        sim_bus = sim_bus_for(spec, faults=sim_faults, clock=Clock(1.0), wire_timing=wire_timing)
-        name = f"{spec.name}-{id(sim_bus)}"
-        url = register(name, sim_bus)
+        from robokin.simulated import open_sim  # only a simulated session loads the simulator
 
-        def on_close() -> None:
-            unregister(name)
-
-        port_name = url
+        port_name, sim_bus, on_close = open_sim(spec, faults=sim_faults, wire_timing=wire_timing)
     else:
         port_name = port or spec.bus.port
         if not port_name:

@@ -3,20 +3,14 @@ the config's baud rate and protocol (a real arm's servos are set up that way bef
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from drivers.control_table import Register, model
 from drivers.sim import Faults, SimBus, SimServo
 from drivers.sim.bus import Clock, baud_register_value
 from robokin.errors import ConfigError
+from robokin.session import bus_settings
 from robokin.spec import ArmSpec
-
-DEFAULT_BAUDRATE = 1_000_000
-
-
-def bus_settings(spec: ArmSpec) -> tuple[int, int]:
-    """(baud rate, protocol) of the arm's bus: the config's, else 1 Mbps and the servos' own protocol."""
-    servos = [j.servo for j in spec.joints if j.servo is not None]
-    protocol = spec.bus.protocol or (model(servos[0].model).protocol if servos else 2)
-    return spec.bus.baudrate or DEFAULT_BAUDRATE, protocol
 
 
 def sim_bus_for(spec: ArmSpec, faults: Faults | None = None, clock: Clock | None = None,
@@ -40,6 +34,18 @@ def sim_bus_for(spec: ArmSpec, faults: Faults | None = None, clock: Clock | None
     if not servos:
         raise ConfigError("no joint has a servo: nothing to simulate", path=spec.path, key="joints")
     return SimBus(servos, protocol=protocol, clock=clock, faults=faults, wire_timing=wire_timing)
+
+
+def open_sim(spec: ArmSpec, faults: Faults | None = None, wire_timing: bool = False
+             ) -> tuple[str, SimBus, Callable[[], None]]:
+    """An in-process simulated bus for ``spec`` on a real-time clock, reachable as a ``robokinsim://`` URL:
+    (url, bus, unregister)."""
+    from drivers.sim.port import register, unregister
+
+    bus = sim_bus_for(spec, faults=faults, clock=Clock(1.0), wire_timing=wire_timing)
+    name = f"{spec.name}-{id(bus)}"
+    url = register(name, bus)
+    return url, bus, lambda: unregister(name)
 
 
 def parse_faults(text: str | None) -> Faults:

@@ -10,9 +10,10 @@ import dynamixel_sdk as sdk
 
 from drivers.bus import DynamixelBus
 from drivers.control_table import Register, model
+from drivers.port import URLPortHandler
 from drivers.sim import Faults, SimBus, SimServo
 from drivers.sim.bus import Clock, baud_register_value
-from drivers.sim.port import URLPortHandler, register, unregister
+from drivers.sim.port import register, unregister
 
 _names = itertools.count()
 

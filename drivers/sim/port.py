@@ -1,11 +1,12 @@
-"""Named simulated buses for the ``robokinsim://NAME`` pyserial URL handler, and an SDK PortHandler for them."""
+"""Named simulated buses for the ``robokinsim://NAME`` pyserial URL handler. Importing this module makes
+pyserial find that handler (it appends ``drivers.sim`` to ``serial.protocol_handler_packages``); the port
+handler that opens such URLs is the production one, :class:`drivers.port.URLPortHandler`."""
 
 from __future__ import annotations
 
 import threading
 
 import serial
-from dynamixel_sdk import PortHandler
 
 _BUSES: dict = {}
 _LOCK = threading.Lock()
@@ -34,19 +35,3 @@ def lookup(name: str):
 def names() -> list[str]:
     with _LOCK:
         return sorted(_BUSES)
-
-
-class URLPortHandler(PortHandler):
-    """dynamixel-sdk's PortHandler, opening its port with ``serial.serial_for_url`` so that pyserial URL
-    handlers (``robokinsim://``, ``loop://``, ``rfc2217://``) work under the unchanged packet handlers. A plain
-    device path opens exactly as the SDK's own class does."""
-
-    def setupPort(self, cflag_baud):  # noqa: N802 - the SDK's name
-        if self.is_open:
-            self.closePort()
-        self.ser = serial.serial_for_url(self.port_name, baudrate=self.baudrate, bytesize=serial.EIGHTBITS,
-                                         timeout=0)
-        self.is_open = True
-        self.ser.reset_input_buffer()
-        self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
-        return True
