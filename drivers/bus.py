@@ -84,6 +84,8 @@ class DynamixelBus:
         self.protocol = protocol
         self.retries = retries
         self.models: dict[int, ModelSpec] = {}
+        self.retry_count = 0
+        """How many reads and reliable writes were repeated after a timeout or corrupt reply (for soak tests)."""
         self._port: URLPortHandler | None = None
         self._ph = sdk.PacketHandler(float(protocol))
 
@@ -174,6 +176,7 @@ class DynamixelBus:
             except (NoReplyError, CorruptReplyError):
                 if attempt == self.retries:
                     raise
+                self.retry_count += 1
         raise AssertionError("unreachable")
 
     # ---------------------------------------------------------------------------------------------- models
@@ -308,6 +311,17 @@ class DynamixelBus:
             self._check(result, error, servo_id, "write", spec.register.value)
 
         self._retry(once)
+
+    def write_unacknowledged(self, servo_id: int, register: Register | str, value: int) -> None:
+        """A WRITE that expects no status packet (a servo whose Status Return Level is below 2 sends none);
+        read the register back to confirm it."""
+        spec = self._spec(servo_id, register)
+        raw = self._encode(servo_id, spec, value)
+        writer = {1: self._ph.write1ByteTxOnly, 2: self._ph.write2ByteTxOnly, 4: self._ph.write4ByteTxOnly}[spec.size]
+        result = writer(self._require(), servo_id, spec.address, raw)
+        if result != sdk.COMM_SUCCESS:
+            raise CommunicationError(f"servo {servo_id}, {spec.register.value}: {self._ph.getTxRxResult(result)} "
+                                     "(write)", servo_id, spec.register.value)
 
     def write_si(self, servo_id: int, register: Register | str, value_si: float) -> None:
         spec = self._spec(servo_id, register)

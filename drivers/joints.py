@@ -58,11 +58,13 @@ class JointMapping:
     def clamp(self, value: float) -> float:
         return min(max(float(value), self.lower), self.upper)
 
-    def to_ticks(self, value: float) -> int:
-        """Goal ticks for a joint value (clamped to the limits first)."""
+    def to_ticks(self, value: float, clamp: bool = True) -> int:
+        """Goal ticks for a joint value (clamped to the limits first, unless ``clamp`` is False: a move that
+        brings a joint from outside its limits inside must not jump to the limit)."""
         if not math.isfinite(value):
             raise DriverError(f"servo {self.servo_id}: joint value must be finite, got {value!r}")
-        ticks = round(self.zero + self.direction * self.clamp(value) * self.ticks_per_unit)
+        value = self.clamp(value) if clamp else float(value)
+        ticks = round(self.zero + self.direction * value * self.ticks_per_unit)
         if not INT32_MIN <= ticks <= INT32_MAX:
             raise DriverError(f"servo {self.servo_id}: {ticks} ticks do not fit a signed 32-bit register")
         return ticks

@@ -1,18 +1,46 @@
 """The production serial port: dynamixel-sdk's PortHandler, opened through ``serial.serial_for_url``.
 
 A plain device path (``/dev/ttyUSB0``, a ``robokin sim-bus`` link) opens exactly as the SDK's own class opens
-it; a pyserial URL (``rfc2217://``, ``loop://``, or ``robokinsim://NAME`` once :mod:`drivers.sim.port` has
-registered its handler) works under the unchanged packet handlers. Nothing here imports the simulator.
+it; a pyserial URL (``rfc2217://``, ``socket://``, ``loop://``, or ``robokinsim://NAME`` once
+:mod:`drivers.sim.port` has registered its handler) works under the unchanged packet handlers. Nothing here
+imports the simulator.
+
+Every operation on the open port turns what the OS or pyserial raises (a vanished USB device, a closed pty, a
+permission change: ``SerialException``, ``OSError``, ``termios.error``) into one :class:`PortError` naming the
+port, so that no such error escapes the drivers as a traceback.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TypeVar
+
 import serial
 from dynamixel_sdk import PortHandler
 
+from drivers.errors import PortError
+
+try:
+    import termios
+
+    _OS_ERRORS: tuple[type[BaseException], ...] = (serial.SerialException, OSError, termios.error)
+except ImportError:  # Windows
+    _OS_ERRORS = (serial.SerialException, OSError)
+
+T = TypeVar("T")
+
 
 class URLPortHandler(PortHandler):
-    """dynamixel-sdk's PortHandler, opening its port with ``serial.serial_for_url``."""
+    """dynamixel-sdk's PortHandler, opening its port with ``serial.serial_for_url``; I/O errors → PortError."""
+
+    def _io(self, what: str, fn: Callable[[], T]) -> T:
+        if self.ser is None:
+            raise PortError(f"{self.port_name}: the port is closed")
+        try:
+            return fn()
+        except _OS_ERRORS as exc:
+            raise PortError(f"{self.port_name}: {what} failed ({exc.__class__.__name__}: {exc}); "
+                            "was the adapter unplugged or the port closed?") from None
 
     def setupPort(self, cflag_baud):  # noqa: N802 - the SDK's name
         if self.is_open:
@@ -23,3 +51,15 @@ class URLPortHandler(PortHandler):
         self.ser.reset_input_buffer()
         self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
         return True
+
+    def clearPort(self):  # noqa: N802
+        return self._io("clearing the input buffer", self.ser.reset_input_buffer)
+
+    def getBytesAvailable(self):  # noqa: N802
+        return self._io("reading", lambda: self.ser.in_waiting)
+
+    def readPort(self, length):  # noqa: N802
+        return self._io("reading", lambda: self.ser.read(length))
+
+    def writePort(self, packet):  # noqa: N802
+        return self._io("writing", lambda: self.ser.write(packet))

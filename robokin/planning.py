@@ -156,3 +156,28 @@ def linear_move(arm: Arm, q_start: np.ndarray, T_goal: np.ndarray | None, p_goal
         if T > MAX_DURATION_S:
             break
     raise PlanningError("no duration keeps the straight line within the joint limits (a singularity on the way?)")
+
+
+def into_limits(arm: Arm, q_start: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, rate_hz: float,
+                margin: float = 1e-6) -> Trajectory | None:
+    """A move that brings joints which start outside their limits just inside them, at each joint's own
+    velocity and acceleration limits (a synchronised minimum-jerk move, every joint monotone from where it
+    is), or None when every joint is already inside. The waypoints lie between the start and the limits, so
+    they are not checked against the limits as other plans are."""
+    q_start = np.asarray(q_start, dtype=float)
+    q_in = np.clip(q_start, arm.lower + margin, arm.upper - margin)
+    outside = (q_start < arm.lower) | (q_start > arm.upper)
+    if not np.any(outside):
+        return None
+    q_in = np.where(outside, q_in, q_start)
+    duration = max(min_duration_s(q_in - q_start, v_max, a_max), 1.0 / rate_hz)
+    t = _times(duration, rate_hz)
+    return Trajectory(t, q_start + quintic(t / duration)[:, None] * (q_in - q_start))
+
+
+def concat(first: Trajectory, second: Trajectory) -> Trajectory:
+    """``second`` after ``first`` (it must start where ``first`` ends; both start and end at rest)."""
+    if not np.allclose(first.q[-1], second.q[0], atol=1e-9):
+        raise PlanningError("trajectories to join must meet: the second starts where the first ends")
+    t = np.concatenate([first.t_s, first.t_s[-1] + second.t_s[1:]])
+    return Trajectory(t, np.concatenate([first.q, second.q[1:]]))

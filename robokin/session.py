@@ -5,20 +5,23 @@
         report = arm.move_to([0.2, 0.0, 0.1])        # IK → plan → stream → verify
         print(report.reached, report.position_m)
 
-The pipeline of :meth:`ArmSession.move_to`: read the present positions, solve IK seeded from them (nearest
-solution), plan a synchronised minimum-jerk trajectory (or a straight line) inside the velocity,
-acceleration and joint limits, and only then touch the servos: Goal = Present, torque on, stream the
-waypoints at a fixed rate with SYNC_WRITE while reading positions back with SYNC_READ, stop on a following
-error, and verify arrival by FK of the read-back positions.
+The pipeline of :meth:`ArmSession.move_to`: read the present positions, bring any joint that is outside its
+limits back inside at its own limits, solve IK seeded from there (nearest solution), plan a synchronised
+minimum-jerk trajectory (or a straight line) inside the velocity, acceleration and joint limits, and only then
+touch the servos: Goal = Present by acknowledged write and read-back, torque on, stream the plan with
+SYNC_WRITE on its own clock (:mod:`robokin.streaming`: no burst after a stall, a stop decelerates at the
+limits) while reading positions back (:mod:`robokin.monitor`: a joint that does not follow stops the move),
+and verify arrival from the read-back (:mod:`robokin.verify`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import math
+import signal
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -27,11 +30,15 @@ import numpy as np
 
 from drivers.bus import DynamixelBus
 from drivers.control_table import Register, model
-from drivers.errors import CommunicationError, DriverError, HardwareAlertError
+from drivers.errors import CommunicationError, DriverError, HardwareAlertError, PortError, StatusError
 from drivers.joints import JointMapping
 from robokin.arm import Arm, load_arm
 from robokin.errors import ConfigError, RobokinError
-from robokin.planning import Trajectory, joint_move, linear_move, min_duration_s
+from robokin.monitor import FollowingMonitor
+from robokin.planning import Trajectory, concat, into_limits, joint_move, linear_move, min_duration_s
+from robokin.servo_check import CheckReport, check_servos
+from robokin.streaming import PlanClock
+from robokin.verify import arrival, settle
 
 if TYPE_CHECKING:
     from drivers.sim.bus import SimBus
@@ -43,14 +50,15 @@ DEFAULT_MAX_ACCEL_RAD_S2 = 4.0
 DEFAULT_VELOCITY_FRACTION = 0.5
 """Without a configured max_velocity a joint moves at most at this fraction of its servo's Velocity Limit."""
 DEFAULT_TOLERANCE_M = 0.002
-DEFAULT_FOLLOWING_ERROR_RAD = math.radians(20.0)
-DEFAULT_FOLLOWING_ERROR_M = 0.02
-SETTLE_TIMEOUT_S = 3.0
+SETTLE_TICKS = 2
+"""A joint within this many ticks of its goal has arrived (servos dither by ±1 tick)."""
+LIMIT_TOLERANCE_TICKS = 1
+"""A joint this close outside its configured limits (rounding of ticks) counts as inside."""
 
 
 class MotionError(RobokinError):
-    """A move stopped on the way: communication lost, a hardware alert, a following error. The message
-    says which servo and what to do; ``joints`` is where the arm was last seen (rad / m), if known."""
+    """A move stopped on the way: communication lost, a hardware alert, a following error, a lost port. The
+    message says which servo and what to do; ``joints`` is where the arm was last seen (rad / m), if known."""
 
     def __init__(self, message: str, joints: np.ndarray | None = None) -> None:
         super().__init__(message)
@@ -58,11 +66,15 @@ class MotionError(RobokinError):
 
 
 class MoveInterruptedError(RobokinError):
-    """The move was interrupted (Ctrl-C); the arm decelerated and holds, torque on."""
+    """The move was interrupted (Ctrl-C or :meth:`ArmSession.stop`); the arm decelerated and holds, torque on."""
 
     def __init__(self, message: str, joints: np.ndarray) -> None:
         super().__init__(message)
         self.joints = joints
+
+
+class TorqueRefusedError(RobokinError):
+    """Torque was not enabled because it would make a joint jump; the message names the joint and the fix."""
 
 
 @dataclass(frozen=True)
@@ -80,7 +92,19 @@ class MoveReport:
     rate_hz: float = DEFAULT_RATE_HZ
     first_motion_s: float = 0.0
     orientation_error_rad: float | None = None
+    stalls: int = 0
+    """Cycles longer than two periods (the host stalled); the plan resumed on its own time after each."""
+    max_cycle_s: float = 0.0
     goals: list[np.ndarray] = field(default_factory=list, repr=False)
+
+
+@dataclass
+class _Fault:
+    """Why a stream is stopping early, and which servo must no longer be driven along the plan."""
+
+    message: str
+    servo_id: int | None = None
+    hold_ticks: int | None = None
 
 
 class ArmSession:
@@ -106,6 +130,10 @@ class ArmSession:
         self.mappings = self._mappings()
         self.ids = [m.servo_id for m in self.mappings]
         self.v_max, self.a_max = self._limits()
+        self.check_report: CheckReport | None = None
+        """What :meth:`check` read, set and noticed (None until it ran)."""
+        self.expected_registers: dict[int, dict[Register, int]] = {}
+        """Register values a calibration wrote to the servos, which :meth:`check` verifies."""
 
     # ---------------------------------------------------------------------------------------------- set-up
     def _mappings(self) -> list[JointMapping]:
@@ -140,19 +168,13 @@ class ArmSession:
             a.append(j.max_acceleration or a_default)
         return np.array(v), np.array(a)
 
-    def check(self) -> None:
-        """Every configured servo answers with its configured model (one error lists all that do not), and is
-        set up as a streaming arm needs: Status Return Level 2 (every instruction answered, so writes are
-        confirmed) and Return Delay Time 0 (the default 0.5 ms per reply would take 3 ms of every 6-servo sync
-        read; an EEPROM item, so it is changed only while torque is off)."""
-        self.bus.connect({m.servo_id: m.model.name for m in self.mappings})
-        for m in self.mappings:
-            if m.model.has(Register.STATUS_RETURN_LEVEL) and \
-                    self.bus.read(m.servo_id, Register.STATUS_RETURN_LEVEL) != 2:
-                self.bus.write(m.servo_id, Register.STATUS_RETURN_LEVEL, 2)
-            if self.bus.read(m.servo_id, Register.RETURN_DELAY_TIME) != 0 and \
-                    self.bus.read(m.servo_id, Register.TORQUE_ENABLE) == 0:
-                self.bus.write(m.servo_id, Register.RETURN_DELAY_TIME, 0)
+    def check(self) -> CheckReport:
+        """Every servo answers with its model and is set up as the moves need (see :mod:`robokin.servo_check`);
+        raises :class:`~robokin.servo_check.ServoSetupError` listing every problem with its fix."""
+        with self.lock:
+            self.check_report = check_servos(self.bus, self.arm.spec, self.mappings, self.v_max,
+                                             self.expected_registers)
+        return self.check_report
 
     def close(self) -> None:
         self.bus.close()
@@ -167,18 +189,24 @@ class ArmSession:
         self.close()
 
     # ---------------------------------------------------------------------------------------------- state
-    def read_ticks(self) -> dict[int, int]:
-        if self.bus.protocol == 2:
-            return self.bus.sync_read(Register.PRESENT_POSITION, self.ids)
-        return {sid: self.bus.read(sid, Register.PRESENT_POSITION) for sid in self.ids}
+    def read_ticks(self, ids: list[int] | None = None) -> dict[int, int]:
+        ids = self.ids if ids is None else ids
+        with self.lock:
+            if self.bus.protocol == 2:
+                return self.bus.sync_read(Register.PRESENT_POSITION, ids)
+            return {sid: self.bus.read(sid, Register.PRESENT_POSITION) for sid in ids}
+
+    def _joints_of(self, ticks: dict[int, int]) -> np.ndarray:
+        return np.array([m.from_ticks(ticks[m.servo_id]) for m in self.mappings])
 
     def read_joints(self) -> np.ndarray:
         """Present joint values (rad / m) from the servos."""
-        with self.lock:
-            ticks = self.read_ticks()
-        q = np.array([m.from_ticks(ticks[m.servo_id]) for m in self.mappings])
+        q = self._joints_of(self.read_ticks())
         self.last_joints, self.last_read_s = q, time.monotonic()
         return q
+
+    def tool_position_m(self, q: np.ndarray | None = None) -> np.ndarray:
+        return self.arm.fk(self.read_joints() if q is None else q)[:3, 3]
 
     def stop(self) -> None:
         """Ask a running move (in another thread) to decelerate at the acceleration limits and hold; it then
@@ -186,40 +214,79 @@ class ArmSession:
         if self.moving:
             self._stop_request.set()
 
-    def tool_position_m(self, q: np.ndarray | None = None) -> np.ndarray:
-        return self.arm.fk(self.read_joints() if q is None else q)[:3, 3]
-
+    # ---------------------------------------------------------------------------------------------- torque
     def torque(self, on: bool) -> None:
-        """Torque on (after Goal = Present, so nothing jumps) or off for every joint."""
+        """Torque on for every joint — only where nothing can jump: Goal = Present is written with an
+        acknowledged write and read back first, and a joint outside its configured or servo limits is refused
+        (:class:`TorqueRefusedError`) — or off for every joint (all are tried; one error names those that
+        failed)."""
         with self.lock:
-            self._torque(on)
+            if on:
+                self._torque_on(strict=True)
+            else:
+                self._torque_off()
 
-    def _torque(self, on: bool) -> None:
-        if on:
-            self._goal_equals_present()
+    def _servo_limits(self, m: JointMapping) -> tuple[int, int] | None:
+        report = self.check_report
+        state = report.servos.get(m.servo_id) if report else None
+        return state.tick_limits if state else None
+
+    def _torque_on(self, strict: bool) -> dict[int, int]:
+        """Goal = Present (acknowledged, read back), then torque on; returns the present ticks. ``strict``:
+        also refuse a joint outside its configured limits (a move instead brings it inside)."""
+        ticks = {sid: self.bus.read(sid, Register.PRESENT_POSITION) for sid in self.ids}
+        spec = self.arm.spec
+        for i, m in enumerate(self.mappings):
+            t = ticks[m.servo_id]
+            name = spec.joints[i].name
+            lim = self._servo_limits(m)
+            if lim is not None and not lim[0] <= t <= lim[1]:
+                raise TorqueRefusedError(
+                    f"joint {name!r} (servo {m.servo_id}) is at tick {t}, outside the servo's position limits "
+                    f"[{lim[0]}, {lim[1]}]: the servo would refuse Goal = Present and drive back at full speed; "
+                    "with torque off, move it inside by hand (or widen the servo's limits)")
+            lo, hi = sorted((m.to_ticks(m.lower), m.to_ticks(m.upper)))
+            if strict and not lo - LIMIT_TOLERANCE_TICKS <= t <= hi + LIMIT_TOLERANCE_TICKS:
+                unit = spec.angle_unit if spec.joints[i].is_revolute else spec.length_unit
+                f = unit.to_si
+                raise TorqueRefusedError(
+                    f"joint {name!r} (servo {m.servo_id}) is at {m.from_ticks(t) / f:.4g} {unit.value}, outside its "
+                    f"limits [{m.lower / f:.4g}, {m.upper / f:.4g}] {unit.value}: torque stays off; move it inside "
+                    "by hand, or use 'robokin move'/'home', which bring it inside at the joint's own limits")
+        for sid, t in ticks.items():
+            try:
+                self.bus.write(sid, Register.GOAL_POSITION, t)
+            except StatusError as exc:
+                raise TorqueRefusedError(f"servo {sid} refused Goal Position = its present {t} ({exc.name}); "
+                                         "torque stays off") from None
+            back = self.bus.read(sid, Register.GOAL_POSITION)
+            if back != t:
+                raise TorqueRefusedError(f"servo {sid}: Goal Position reads back {back}, not the present {t}; "
+                                         "torque stays off")
         for sid in self.ids:
-            self.bus.write(sid, Register.TORQUE_ENABLE, 1 if on else 0)
+            self.bus.write(sid, Register.TORQUE_ENABLE, 1)
+        return ticks
 
-    def _goal_equals_present(self) -> None:
-        ticks = self.read_ticks()
-        self._write_goals({sid: ticks[sid] for sid in self.ids})
+    def _torque_off(self) -> None:
+        failed = []
+        for sid in self.ids:
+            try:
+                self.bus.write(sid, Register.TORQUE_ENABLE, 0)
+            except HardwareAlertError as exc:  # written and answered; the alert only reports a latched error
+                if self.bus.read(sid, Register.TORQUE_ENABLE) != 0:
+                    failed.append(f"servo {sid} ({exc})")
+            except DriverError as exc:
+                failed.append(f"servo {sid} ({exc})")
+        if failed:
+            raise MotionError("torque off failed for " + "; ".join(failed) + "; the other servos are off")
 
-    def _goal_ticks(self, q: np.ndarray) -> dict[int, int]:
-        """Joint values (rad / m) → {servo id: Goal Position ticks}, clamped to the limits."""
-        return {m.servo_id: m.to_ticks(v) for m, v in zip(self.mappings, q)}
-
-    def _write_goals(self, goals: dict[int, int]) -> None:
-        if self.bus.protocol == 2:
-            self.bus.sync_write(Register.GOAL_POSITION, goals)
-        else:
-            for sid, g in goals.items():
-                self.bus.write(sid, Register.GOAL_POSITION, g)
-
-    # ---------------------------------------------------------------------------------------------- moving
+    # ---------------------------------------------------------------------------------------------- planning
     def plan_to(self, target: np.ndarray, q_now: np.ndarray, *, linear: bool = False, rate_hz: float,
                 duration_s: float | None = None, speed_m_s: float | None = None) -> tuple[np.ndarray, Trajectory]:
-        """(goal joints, trajectory) for a point (3,) or pose (4, 4); raises before anything moves."""
-        q_seed = np.clip(q_now, self.arm.lower, self.arm.upper)
+        """(goal joints, trajectory) for a point (3,) or pose (4, 4) from where the arm is (``q_now``, which
+        may lie outside the limits: the plan first brings it inside); raises before anything moves."""
+        inside = into_limits(self.arm, q_now, self.v_max, self.a_max, rate_hz)
+        q_seed = inside.q[-1] if inside is not None else np.asarray(q_now, dtype=float)
         res = self.arm.ik(target, q_seed)
         if not res.success:
             raise RobokinError(res.reason if "unreachable" in res.reason
@@ -230,12 +297,13 @@ class ArmSession:
             p_goal = target[:3, 3] if target.shape == (4, 4) else target
             traj = linear_move(self.arm, q_seed, T_goal, p_goal, self.v_max, self.a_max, rate_hz, duration_s,
                                speed_m_s)
-            return traj.q[-1], traj
-        dur = duration_s
-        if dur is None and speed_m_s:
-            dist = float(np.linalg.norm(self.arm.fk(res.q)[:3, 3] - self.arm.fk(q_seed)[:3, 3]))
-            dur = max(dist / speed_m_s, min_duration_s(res.q - q_seed, self.v_max, self.a_max))
-        return res.q, joint_move(self.arm, q_seed, res.q, self.v_max, self.a_max, rate_hz, dur)
+        else:
+            dur = duration_s
+            if dur is None and speed_m_s:
+                dist = float(np.linalg.norm(self.arm.fk(res.q)[:3, 3] - self.arm.fk(q_seed)[:3, 3]))
+                dur = max(dist / speed_m_s, min_duration_s(res.q - q_seed, self.v_max, self.a_max))
+            traj = joint_move(self.arm, q_seed, res.q, self.v_max, self.a_max, rate_hz, dur)
+        return traj.q[-1], (concat(inside, traj) if inside is not None else traj)
 
     def move_to(self, target: np.ndarray | list, *, linear: bool = False, rate_hz: float = DEFAULT_RATE_HZ,
                 duration_s: float | None = None, speed_m_s: float | None = None,
@@ -244,8 +312,7 @@ class ArmSession:
         """Put the tool at ``target`` (point (3,) or pose (4, 4), world frame, m). See the module docstring."""
         t_start = time.perf_counter() if t_start is None else t_start
         target = np.asarray(target, dtype=float)
-        q_now = self.read_joints()
-        _, traj = self.plan_to(target, q_now, linear=linear, rate_hz=rate_hz, duration_s=duration_s,
+        _, traj = self.plan_to(target, self.read_joints(), linear=linear, rate_hz=rate_hz, duration_s=duration_s,
                                speed_m_s=speed_m_s)
         return self.follow(traj, target, tolerance_m=tolerance_m, progress=progress, t_start=t_start,
                            rate_hz=rate_hz)
@@ -253,134 +320,152 @@ class ArmSession:
     def move_joints(self, q_goal: np.ndarray, *, rate_hz: float = DEFAULT_RATE_HZ, duration_s: float | None = None,
                     tolerance_m: float = DEFAULT_TOLERANCE_M, progress: Callable[[float], None] | None = None,
                     ) -> MoveReport:
-        """A joint-space move to ``q_goal`` (rad / m), e.g. home."""
+        """A joint-space move to ``q_goal`` (rad / m), e.g. home; a joint outside its limits is brought in."""
         t_start = time.perf_counter()
         q_goal = self.arm.check_q(q_goal, within_limits=True, what="goal joints")
-        q_now = np.clip(self.read_joints(), self.arm.lower, self.arm.upper)
-        traj = joint_move(self.arm, q_now, q_goal, self.v_max, self.a_max, rate_hz, duration_s)
+        if not rate_hz > 0:
+            raise RobokinError(f"rate must be > 0 Hz, got {rate_hz}")
+        q_now = self.read_joints()
+        inside = into_limits(self.arm, q_now, self.v_max, self.a_max, rate_hz)
+        q_from = inside.q[-1] if inside is not None else q_now
+        traj = joint_move(self.arm, q_from, q_goal, self.v_max, self.a_max, rate_hz, duration_s)
+        traj = concat(inside, traj) if inside is not None else traj
         return self.follow(traj, self.arm.fk(q_goal)[:3, 3], tolerance_m=tolerance_m, progress=progress,
                            t_start=t_start, rate_hz=rate_hz)
 
+    # ---------------------------------------------------------------------------------------------- streaming
     def follow(self, traj: Trajectory, target: np.ndarray, *, tolerance_m: float, rate_hz: float,
                progress: Callable[[float], None] | None = None, t_start: float | None = None) -> MoveReport:
-        """Stream a planned trajectory and verify arrival (the motion part of :meth:`move_to`)."""
-        with self.lock:
+        """Stream a planned trajectory (its first waypoint is where the arm is) and verify arrival."""
+        if not rate_hz > 0:
+            raise RobokinError(f"rate must be > 0 Hz, got {rate_hz}")
+        t_start = time.perf_counter() if t_start is None else t_start
+        with self.lock, self._sigint_stops():
             self._stop_request.clear()
             self.moving = True
             try:
-                return self._follow(traj, target, tolerance_m=tolerance_m, rate_hz=rate_hz, progress=progress,
-                                    t_start=t_start)
+                return self._follow(traj, np.asarray(target, dtype=float), tolerance_m, rate_hz, progress, t_start)
+            except PortError as exc:
+                raise MotionError(f"lost the bus mid-move: {exc}; the servos hold their last goal",
+                                  self.last_joints) from None
             finally:
                 self.moving = False
                 self._stop_request.clear()
 
-    def _follow(self, traj: Trajectory, target: np.ndarray, *, tolerance_m: float, rate_hz: float,
-                progress: Callable[[float], None] | None = None, t_start: float | None = None) -> MoveReport:
-        t_start = time.perf_counter() if t_start is None else t_start
-        goals_ticks = [self._goal_ticks(q) for q in traj.q]
-        self.torque(True)
-        fe_bound = np.array([DEFAULT_FOLLOWING_ERROR_M if m.prismatic else DEFAULT_FOLLOWING_ERROR_RAD
-                             for m in self.mappings])
-        t0 = time.perf_counter()
-        first_motion = t0 - t_start
-        sent: list[np.ndarray] = []
-        q_read = traj.q[0]
-        k = 0
+    @contextlib.contextmanager
+    def _sigint_stops(self) -> Iterator[None]:
+        """While a move streams from the main thread, Ctrl-C asks it to stop instead of raising mid-packet."""
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        old = signal.signal(signal.SIGINT, lambda _s, _f: self._stop_request.set())
         try:
-            for k, ticks in enumerate(goals_ticks):
-                wait = t0 + traj.t_s[k] - time.perf_counter()
+            yield
+        finally:
+            signal.signal(signal.SIGINT, old)
+
+    def _goal_ticks(self, q: np.ndarray, q_start: np.ndarray) -> dict[int, int]:
+        """Joint values → Goal Position ticks, clamped to the limits widened to include ``q_start`` (a move
+        that starts outside the limits comes inside along its plan, never in one jump)."""
+        out = {}
+        for m, v, v0 in zip(self.mappings, q, q_start):
+            out[m.servo_id] = m.to_ticks(min(max(v, min(m.lower, v0)), max(m.upper, v0)), clamp=False)
+        return out
+
+    def _write_goals(self, goals: dict[int, int]) -> None:
+        if not goals:
+            return
+        if self.bus.protocol == 2:
+            self.bus.sync_write(Register.GOAL_POSITION, goals)
+        else:
+            for sid, g in goals.items():
+                self.bus.write(sid, Register.GOAL_POSITION, g)
+
+    def _follow(self, traj: Trajectory, target: np.ndarray, tolerance_m: float, rate_hz: float,
+                progress: Callable[[float], None] | None, t_start: float) -> MoveReport:
+        self._torque_on(strict=False)
+        period = 1.0 / rate_hz
+        clock = PlanClock(traj, self.a_max, period)
+        monitor = FollowingMonitor.for_joints([m.prismatic for m in self.mappings])
+        q0 = traj.q[0]
+        sent: list[np.ndarray] = []
+        fault: _Fault | None = None
+        stalls, max_cycle = 0, 0.0
+        t_first = t_sent = time.perf_counter()
+        first_motion = t_first - t_start
+        while True:
+            if sent:
+                wait = t_sent + period - time.perf_counter()
                 if wait > 0:
                     time.sleep(wait)
-                self._write_goals(ticks)
-                sent.append(traj.q[k])
-                q_read = self._read_or_stop(q_read)
-                lag = np.abs(q_read - traj.q[max(0, k - 2)])
-                if np.any(lag > fe_bound + np.abs(traj.q[k] - traj.q[max(0, k - 2)])):
-                    j = int(np.argmax(lag - fe_bound))
-                    self._hold(q_read)
-                    raise MotionError(f"joint {self.arm.joint_names[j]!r} (servo {self.ids[j]}) lags its "
-                                      f"trajectory by {lag[j]:.3g} (rad/m): blocked? The other joints hold.",
-                                      q_read)
-                if progress is not None:
-                    progress(traj.t_s[k] / max(traj.duration_s, 1e-9))
-                if self._stop_request.is_set():
-                    raise KeyboardInterrupt
-            elapsed = time.perf_counter() - t0
-            q_read = self._settle(q_read)
-        except KeyboardInterrupt:
-            q_hold = self._stop_smoothly(traj, k, q_read)
+            # the plan advances by the time since the last goal went out, measured when this one is computed
+            dt = time.perf_counter() - t_sent if sent else 0.0
+            if self._stop_request.is_set() and not clock.stopping:
+                clock.stop()
+            step = clock.step(dt)
+            goals = self._goal_ticks(step.q, q0)
+            if fault is not None and fault.servo_id is not None:  # that servo is gone, or holds where it stuck
+                del goals[fault.servo_id]
+                if fault.hold_ticks is not None:
+                    goals[fault.servo_id] = fault.hold_ticks
+            self._write_goals(goals)
+            t_now = time.perf_counter()
+            cycle = t_now - t_sent if sent else 0.0
+            if cycle > clock.stall_s:  # this goal went out late: the servos stood at the last one meanwhile
+                clock.pause()
+                stalls += 1
+            max_cycle, t_sent = max(max_cycle, cycle), t_now
+            sent.append(step.q)
+            monitor.sent(step.q)
+            if fault is None:
+                fault = self._watch(monitor)
+                if fault is not None:
+                    clock.stop()
+            if progress is not None:
+                progress(step.tau_s / max(clock.duration_s, 1e-9))
+            if step.done:
+                break
+        if fault is not None:
+            raise MotionError(fault.message, self.last_joints)
+        if clock.stopping:
+            q_hold = self._settle(sent[-1], q0)
             p_mm = np.round(self.arm.fk(q_hold)[:3, 3] * 1000, 1).tolist()
-            raise MoveInterruptedError(f"interrupted: the arm decelerated and holds at {p_mm} mm (torque on)",
-                                       q_hold) from None
-        T = self.arm.fk(q_read)
-        target = np.asarray(target, dtype=float)
-        p_target = target[:3, 3] if target.shape == (4, 4) else target
-        err = float(np.linalg.norm(T[:3, 3] - p_target))
-        ang = None
-        if target.shape == (4, 4):
-            c = (np.trace(target[:3, :3].T @ T[:3, :3]) - 1.0) * 0.5
-            ang = float(np.arccos(np.clip(c, -1.0, 1.0)))
-        return MoveReport(reached=err <= tolerance_m, joints=q_read, position_m=T[:3, 3].copy(), error_m=err,
-                          duration_s=time.perf_counter() - t_start, target_m=p_target.copy(),
-                          cycles=len(goals_ticks), achieved_rate_hz=(len(goals_ticks) - 1) / elapsed if elapsed > 0
-                          else 0.0, rate_hz=rate_hz, first_motion_s=first_motion, orientation_error_rad=ang,
-                          goals=sent)
+            raise MoveInterruptedError(f"interrupted: the arm decelerated and holds at {p_mm} mm (torque on)", q_hold)
+        elapsed = t_sent - t_first
+        q_read = self._settle(traj.q[-1], q0)
+        a = arrival(self.arm, q_read, target, tolerance_m)
+        return MoveReport(reached=a.reached, joints=q_read, position_m=a.position_m, error_m=a.error_m,
+                          duration_s=time.perf_counter() - t_start, target_m=a.target_m, cycles=len(sent),
+                          achieved_rate_hz=(len(sent) - 1) / elapsed if elapsed > 0 else 0.0, rate_hz=rate_hz,
+                          first_motion_s=first_motion, orientation_error_rad=a.orientation_error_rad,
+                          stalls=stalls, max_cycle_s=max_cycle, goals=sent)
 
-    def _read_or_stop(self, q_last: np.ndarray) -> np.ndarray:
+    def _watch(self, monitor: FollowingMonitor) -> _Fault | None:
+        """Read back once; a fault (lost or alerting servo, a joint that does not follow) or None."""
         try:
-            return self.read_joints()
+            ticks = self.read_ticks()
         except (CommunicationError, HardwareAlertError) as exc:
             sid = getattr(exc, "servo_id", None)
-            others = [m.servo_id for m in self.mappings if m.servo_id != sid]
-            try:  # stop the others where they are
-                ticks = {s: self.bus.read(s, Register.PRESENT_POSITION) for s in others}
-                self._write_goals(ticks)
-            except DriverError:
-                pass
             what = "stopped answering" if isinstance(exc, CommunicationError) else "raised a hardware alert"
             hint = (f"check its power and cable, then 'robokin servo {self.bus.port_name} {sid} reboot'"
                     if sid is not None else "check the bus")
-            raise MotionError(f"servo {sid} {what} mid-move ({exc}); the other joints hold; {hint}",
-                              q_last) from None
+            return _Fault(f"servo {sid} {what} mid-move ({exc}); the other joints decelerated and hold; {hint}",
+                          sid)
+        q = self._joints_of(ticks)
+        self.last_joints, self.last_read_s = q, time.monotonic()
+        lag = monitor.check(q)
+        if lag is None:
+            return None
+        sid = self.ids[lag.joint]
+        return _Fault(f"joint {self.arm.joint_names[lag.joint]!r} (servo {sid}) lags its trajectory by "
+                      f"{lag.lag:.3g} (rad/m, bound {lag.bound:.3g}): blocked? It holds where it is; the other "
+                      "joints decelerated and hold", sid, ticks[sid])
 
-    def _hold(self, q: np.ndarray) -> None:
-        with contextlib.suppress(DriverError):
-            self._write_goals(self._goal_ticks(q))
-
-    def _settle(self, q_read: np.ndarray) -> np.ndarray:
-        deadline = time.perf_counter() + SETTLE_TIMEOUT_S
-        goal = None
-        while time.perf_counter() < deadline:
-            q_new = self._read_or_stop(q_read)
-            if goal is not None and np.max(np.abs(q_new - goal)) < 1e-6:
-                return q_new
-            goal = q_new
-            time.sleep(0.02)
-        return q_read
-
-    def _stop_smoothly(self, traj: Trajectory, k: int, q_read: np.ndarray) -> np.ndarray:
-        """Decelerate from the commanded velocity to rest within the acceleration limits, then hold."""
-        k = min(k, len(traj.q) - 1)
-        q_cmd = traj.q[k]
-        v = (traj.q[k] - traj.q[k - 1]) / (traj.t_s[k] - traj.t_s[k - 1]) if k > 0 else np.zeros(self.arm.dof)
-        t_stop = float(np.max(np.abs(v) / self.a_max)) if np.any(v) else 0.0
-        q_stop = np.clip(q_cmd + 0.5 * v * t_stop, self.arm.lower, self.arm.upper)
-        try:
-            if t_stop > 0:
-                stop = joint_move(self.arm, q_cmd, q_stop, self.v_max, self.a_max, 100.0,
-                                  max(2 * t_stop, 0.02))
-                t0 = time.perf_counter()
-                for i, q in enumerate(stop.q):
-                    wait = t0 + stop.t_s[i] - time.perf_counter()
-                    if wait > 0:
-                        time.sleep(wait)
-                    self._write_goals(self._goal_ticks(q))
-            q_hold = self.read_joints()
-            self._hold(q_hold)
-            return q_hold
-        except (DriverError, RobokinError):
-            self._hold(q_read)
-            return q_read
+    def _settle(self, q_goal: np.ndarray, q_start: np.ndarray) -> np.ndarray:
+        tol = np.array([SETTLE_TICKS / m.ticks_per_unit for m in self.mappings])
+        goal_ticks = self._goal_ticks(q_goal, q_start)
+        goal = self._joints_of(goal_ticks)
+        return settle(self.read_joints, goal, tol, interrupted=self._stop_request.is_set)
 
 
 DEFAULT_BAUDRATE = 1_000_000

@@ -16,13 +16,13 @@ import pytest
 import robokin
 from drivers.bus import DynamixelBus
 from drivers.control_table import Register
-from drivers.joints import JointMapping
 from drivers.sim.bus import Clock
 from drivers.sim.pty_server import PtyServer
 from robokin.cli import run
 from robokin.session import MotionError, connect
 from robokin.simulated import sim_bus_for
 from tests.conftest import CONFIGS, ROOT
+from tests.motion_checks import goal_stream, rounding_allowance, windowed
 from tests.test_cli_bus import sim_bus_process
 
 OMX = CONFIGS / "openmanipulator_x.yaml"
@@ -44,21 +44,6 @@ def servo_joints(session) -> np.ndarray:
     return np.array([m.from_ticks(sim.servo(m.servo_id).get(Register.PRESENT_POSITION)) for m in session.mappings])
 
 
-def goal_stream(sim, mappings: list[JointMapping]) -> np.ndarray:
-    """Every SYNC_WRITE of Goal Position the simulated servos received, as joint values (rad)."""
-    rows = []
-    by_id = {m.servo_id: m for m in mappings}
-    for ins in sim.log:
-        if ins.inst != 0x83 or ins.params[0] | ins.params[1] << 8 != 116:
-            continue
-        body = ins.params[4:]
-        row = {}
-        for k in range(0, len(body), 5):
-            row[body[k]] = int.from_bytes(body[k + 1:k + 5], "little", signed=True)
-        rows.append([by_id[i].from_ticks(row[i]) for i in sorted(by_id)])
-    return np.array(rows)
-
-
 def test_move_in_process_arrives_and_reports_read_back_position():
     with connect(OMX, sim=True) as session:
         target = np.array([0.2, 0.0, 0.1])
@@ -69,7 +54,7 @@ def test_move_in_process_arrives_and_reports_read_back_position():
         np.testing.assert_allclose(session.arm.fk(q_servos)[:3, 3], target, atol=0.002)
         assert all(session.sim.servo(i).get(Register.TORQUE_ENABLE) == 1 for i in session.ids)
         assert all(session.sim.servo(i).get(Register.RETURN_DELAY_TIME) == 0 for i in session.ids)  # set up
-        assert rep.cycles > 10 and len(goal_stream(session.sim, session.mappings)) >= rep.cycles
+        assert rep.cycles > 10 and len(goal_stream(session.sim, session.mappings)[0]) >= rep.cycles
 
 
 def test_goal_stream_respects_velocity_and_acceleration_limits(tmp_path):
@@ -79,18 +64,16 @@ def test_goal_stream_respects_velocity_and_acceleration_limits(tmp_path):
         rate = 100.0
         rep = session.move_to(np.array([0.05, 0.2, 0.0]), rate_hz=rate)
         assert rep.reached
-        q = goal_stream(session.sim, session.mappings)
+        t, q = goal_stream(session.sim, session.mappings)
         assert len(q) > 50
-        dt = 1.0 / rate
-        tick = 2 * np.pi / 4096
-        v = np.abs(np.diff(q, axis=0)) / dt
-        w = 5  # accelerations over 5 samples, so one-tick rounding stays small against the limit
-        a = np.abs(q[2 * w:] - 2 * q[w:-w] + q[:-2 * w]) / (w * dt) ** 2
+        v, a = windowed(t, q, 0.2)  # over 200 ms windows of the simulator's own clock
+        dv, da = rounding_allowance(0.2)
         v_lim = np.radians([60, 45])
         a_lim = np.radians([120, 90])
-        assert np.all(v.max(axis=0) <= v_lim + 1.01 * tick / dt)
-        assert np.all(a.max(axis=0) <= a_lim * 1.02 + 2 * tick / (w * dt) ** 2)
-        assert np.any(v.max(axis=0) > 0.8 * v_lim) or np.any(a.max(axis=0) > 0.8 * a_lim)  # the limits bind
+        # the plan peaks at the limits; packets reach the bus with a few ms of jitter against the host's clock
+        assert np.all(v <= v_lim * 1.05 + dv)
+        assert np.all(a <= a_lim * 1.1 + da)
+        assert np.any(v > 0.8 * v_lim) or np.any(a > 0.8 * a_lim)  # the limits bind
         # synchronised: every joint is halfway at the same waypoint, and all arrive together
         frac = (q - q[0]) / (q[-1] - q[0])
         half = [int(np.argmax(frac[:, j] >= 0.5)) for j in range(2)]
@@ -115,7 +98,7 @@ def test_linear_move_keeps_the_tool_on_the_line():
         target = np.array([0.18, -0.08, 0.12])
         rep = session.move_to(target, linear=True)
         assert rep.reached
-        pts = session.arm.fk(goal_stream(session.sim, session.mappings))[:, :3, 3]
+        pts = session.arm.fk(goal_stream(session.sim, session.mappings)[1])[:, :3, 3]
         d = target - p0
         d /= np.linalg.norm(d)
         off_line = np.linalg.norm(np.cross(pts - p0, d), axis=1)
@@ -123,19 +106,23 @@ def test_linear_move_keeps_the_tool_on_the_line():
 
 
 def test_servo_that_stops_answering_mid_move_stops_the_move():
+    """The others decelerate along the plan inside the limits (from the goal stream the servos received, on
+    the simulator's clock) and hold their last goal."""
     with connect(OMX, sim=True) as session:
         def go_silent(fraction: float) -> None:
             if fraction > 0.4:
                 session.sim.faults.silent.add(13)
 
-        with pytest.raises(MotionError, match=r"servo 13 stopped answering mid-move.*other joints hold.*reboot"):
+        with pytest.raises(MotionError, match=r"servo 13 stopped answering mid-move.*decelerated and hold.*reboot"):
             session.move_to(np.array([0.15, 0.1, 0.12]), progress=go_silent)
         session.sim.faults.silent.clear()
-        sim = session.sim
-        held = [sim.servo(i).get(Register.GOAL_POSITION) for i in (11, 12, 14)]
-        sim.advance(0.0)
-        time.sleep(0.3)
-        assert [sim.servo(i).get(Register.GOAL_POSITION) for i in (11, 12, 14)] == held  # nothing streamed since
+        t, q = goal_stream(session.sim, session.mappings)
+        v, a = windowed(t, q, 0.2)
+        dv, da = rounding_allowance(0.2)
+        assert np.all(v <= session.v_max * 1.05 + dv) and np.all(a <= session.a_max * 1.1 + da)
+        held = [session.sim.servo(i).get(Register.GOAL_POSITION) for i in (11, 12, 14)]
+        last = [session.mappings[k].to_ticks(q[-1, k]) for k in (0, 1, 3)]
+        assert held == last  # the last goal of the stop ramp is what they hold
 
 
 def test_overload_mid_move_reports_the_decoded_alert():

@@ -1,0 +1,81 @@
+"""The goal stream the simulated servos received, with the simulator's own timestamps, and its velocity and
+acceleration measured over windows of that clock (never a nominal dt)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from drivers.joints import JointMapping
+
+GOAL_POSITION_P2 = 116
+
+
+def goal_stream(sim, mappings: list[JointMapping], since: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(t_s (N,), q (N, n)): every SYNC_WRITE of Goal Position the servos received (from log entry
+    ``since`` on), in joint units, at the bus time it arrived."""
+    t, rows = [], []
+    by_id = {m.servo_id: m for m in mappings}
+    last = {}
+    for ins in list(sim.log)[since:]:
+        if ins.inst != 0x83 or ins.params[0] | ins.params[1] << 8 != GOAL_POSITION_P2:
+            continue
+        body = ins.params[4:]
+        for k in range(0, len(body), 5):
+            last[body[k]] = int.from_bytes(body[k + 1:k + 5], "little", signed=True)
+        if set(last) >= set(by_id):
+            t.append(ins.t_s)
+            rows.append([by_id[i].from_ticks(last[i]) for i in sorted(by_id)])
+    return np.array(t), np.array(rows)
+
+
+TICK_RAD = 2 * np.pi / 4096
+
+
+def rounding_allowance(w_s: float = 0.2, tick: float = TICK_RAD) -> tuple[float, float]:
+    """How much one-tick rounding of the goals can add to :func:`windowed`'s velocity and acceleration."""
+    return tick / w_s, 2 * tick / w_s ** 2
+
+
+def segments(t: np.ndarray, gap_s: float = 0.02) -> list[slice]:
+    """The stream cut where the host sent nothing for longer than ``gap_s`` (a stall: the servos stood at the
+    last goal meanwhile, which no host can prevent; what the host sends after it is checked)."""
+    cuts = [0, *(np.flatnonzero(np.diff(t) > gap_s) + 1).tolist(), len(t)]
+    return [slice(a, b) for a, b in itertools.pairwise(cuts) if b - a > 1]
+
+
+def _fits(t: np.ndarray, q: np.ndarray, w_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and acceleration (N', n) from a least-squares quadratic over every window of ``w_s`` seconds:
+    one packet that reached the bus a few ms late barely moves a fit, but a burst or a velocity step shows."""
+    vs, acs = [], []
+    j = 0
+    for i in range(len(t)):
+        while j < len(t) and t[j] - t[i] < w_s:
+            j += 1
+        if j >= len(t):
+            break
+        tt = t[i:j + 1] - 0.5 * (t[i] + t[j])
+        A = np.stack([np.ones_like(tt), tt, tt * tt], axis=1)
+        c = np.linalg.lstsq(A, q[i:j + 1], rcond=None)[0]
+        vs.append(c[1])
+        acs.append(2 * c[2])
+    n = q.shape[1]
+    return np.array(vs).reshape(-1, n), np.array(acs).reshape(-1, n)
+
+
+def windowed(t: np.ndarray, q: np.ndarray, w_s: float = 0.2, gap_s: float = 0.02
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """(|velocity| max per joint, |acceleration| max per joint) of the goal stream on its own clock, from
+    quadratic fits over windows of ``w_s`` seconds inside each stall-free :func:`segments` piece; velocity
+    also from the positions across each stall (a burst after one shows)."""
+    n = q.shape[1]
+    vmax, amax = np.zeros(n), np.zeros(n)
+    for seg in segments(t, gap_s):
+        v, a = _fits(t[seg], q[seg], w_s)
+        if len(v):
+            vmax, amax = np.maximum(vmax, np.abs(v).max(axis=0)), np.maximum(amax, np.abs(a).max(axis=0))
+    gaps = np.flatnonzero(np.diff(t) > gap_s)
+    if len(gaps):
+        vmax = np.maximum(vmax, (np.abs(q[gaps + 1] - q[gaps]) / (t[gaps + 1] - t[gaps])[:, None]).max(axis=0))
+    return vmax, amax
