@@ -433,6 +433,8 @@ class ArmSession:
             raise MoveInterruptedError(f"interrupted: the arm decelerated and holds at {p_mm} mm (torque on)", q_hold)
         elapsed = t_sent - t_first
         q_read = self._settle(traj.q[-1], q0)
+        if self._stop_request.is_set():
+            raise MoveInterruptedError("interrupted while settling: the arm holds its goal (torque on)", q_read)
         a = arrival(self.arm, q_read, target, tolerance_m)
         return MoveReport(reached=a.reached, joints=q_read, position_m=a.position_m, error_m=a.error_m,
                           duration_s=time.perf_counter() - t_start, target_m=a.target_m, cycles=len(sent),
