@@ -23,13 +23,14 @@ from robokin.transforms import pose_from_xyz_rpy
 from robokin.units import AngleUnit, LengthUnit
 from robokin.yaml_lines import LineDict, LineList, load_with_lines
 
-TOP_KEYS = ("name", "description", "source", "units", "convention", "base", "tool", "joints", "bus")
+TOP_KEYS = ("name", "description", "source", "calibrated", "units", "convention", "base", "tool", "joints", "bus")
 UNITS_KEYS = ("length", "angle")
 FRAME_KEYS = ("xyz", "rpy")
 JOINT_KEYS = ("name", "type", "a", "alpha", "d", "theta", "limits", "servo", "max_velocity",
               "max_acceleration", "source")
 SERVO_KEYS = ("id", "model", "zero_tick", "direction", "gear_ratio", "travel_per_rev")
 BUS_KEYS = ("port", "baudrate", "protocol")
+CALIBRATED_KEYS = ("date", "file", "samples", "fit", "rms_before", "rms_after")  # written by calibrate-kinematics
 
 _BAUDRATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)
 
@@ -271,6 +272,18 @@ def _bus(ctx: _Ctx, raw: Any, line: int | None) -> BusSpec:
     return BusSpec(port=port, baudrate=baud, protocol=protocol)
 
 
+def _calibrated(ctx: _Ctx, raw: Any, line: int | None) -> None:
+    """The note ``robokin calibrate-kinematics`` leaves; checked, not used by the kinematics."""
+    if raw is None:
+        return
+    mapping = _as_mapping(ctx, raw, "calibrated", line)
+    _check_keys(ctx, mapping, CALIBRATED_KEYS, "calibrated")
+    for key in ("rms_before", "rms_after"):
+        if key in mapping and _number(ctx, mapping[key], f"calibrated.{key}", _line_of(mapping, key)) < 0:
+            raise ctx.fail(f"calibrated.{key}", f"expected a length >= 0, got {mapping[key]!r}",
+                           _line_of(mapping, key))
+
+
 def parse_arm(data: Any, path: str | None = None) -> ArmSpec:
     """Validate a parsed YAML document (as from :func:`robokin.yaml_lines.load_with_lines`) into a spec."""
     ctx = _Ctx(path)
@@ -320,6 +333,7 @@ def parse_arm(data: Any, path: str | None = None) -> ArmSpec:
     T_world_base = _frame(ctx, top.get("base"), "base", _line_of(top, "base"), m_per, rad_per)
     T_flange_tool = _frame(ctx, top.get("tool"), "tool", _line_of(top, "tool"), m_per, rad_per)
     bus = _bus(ctx, top.get("bus"), _line_of(top, "bus"))
+    _calibrated(ctx, top.get("calibrated"), _line_of(top, "calibrated"))
     source = top.get("source")
     description = top.get("description")
     return ArmSpec(name=name, convention=convention, joints=joints, T_world_base=T_world_base,
