@@ -63,7 +63,8 @@ def _columns(spec: ArmSpec, header: list[str], path: str, line: int) -> list[int
         if names[key] in out:
             raise SamplesError(f"column {cell.strip()!r} names a value already given", path=path, line=line)
         out.append(names[key])
-    missing = [([j.name for j in spec.joints] + ["x", "y", "z"])[k] for k in range(spec.dof + 3) if k not in out]
+    labels = [f"{j.name} (q{i + 1})" for i, j in enumerate(spec.joints)] + ["x", "y", "z"]
+    missing = [labels[k] for k in range(spec.dof + 3) if k not in out]
     if missing:
         raise SamplesError(f"missing column(s) {', '.join(missing)}; expected q1..q{spec.dof} or the joint names "
                            f"and x, y, z (e.g. {expected})", path=path, line=line)
