@@ -237,17 +237,21 @@ def identifiable(spec: ArmSpec, fit: FitMode) -> tuple[list[Param], list[Held]]:
             for b in basis:
                 r -= (b @ r) * b
         if np.linalg.norm(r) < REDUNDANT_RTOL * norm:
-            held.append(Held(param, _redundancy(C[:, [params.index(f) for f in free]], c, free)))
+            held.append(Held(param, _redundancy(C[:, [params.index(f) for f in free]], c, free, param)))
             continue
         basis.append(r / np.linalg.norm(r))
         free.append(param)
     return free, held
 
 
-def _redundancy(A: np.ndarray, c: np.ndarray, free: list[Param]) -> str:
+def _redundancy(A: np.ndarray, c: np.ndarray, free: list[Param], param: Param) -> str:
     coef = np.linalg.lstsq(A, c, rcond=None)[0]
     share = np.abs(coef) * np.linalg.norm(A, axis=0) / np.linalg.norm(c)
-    names = [free[i].name for i in np.argsort(-share) if share[i] > 0.05]
+    order = [i for i in np.argsort(-share) if share[i] > 0.05]
+    names = [free[i].name for i in order]
+    if len(order) == 1 and param.kind is ParamKind.D and free[order[0]].kind is ParamKind.D:
+        return (f"redundant with {names[0]}: both shift the tool along parallel joint axes, so only their sum "
+                "is seen")
     if len(names) == 1:
         return f"redundant with {names[0]}: it moves the tool the same way (to first order)"
     return f"redundant with {', '.join(names)}: a combination of them moves the tool the same way (to first order)"
