@@ -154,7 +154,7 @@ def cmd_sample_kinematics(args: argparse.Namespace) -> int:
     q, p_m = synthetic_samples(spec, true_spec, args.count, args.noise * 1e-3, seed=args.seed)
     write_atomic(args.output, samples_csv(spec, q, p_m))
     m_per, lu = spec.length_unit.to_si, spec.length_unit.value
-    model = Errors.of(positions(spec, dh_table(spec), q)[0] - p_m)
+    model = Errors.of(positions(spec, dh_table(spec), q) - p_m)
     if args.json:
         sys.stdout.write(json.dumps({
             "samples": args.count, "noise_mm": args.noise, "seed": args.seed, "output": args.output,

@@ -137,14 +137,25 @@ def _rot(axis: int, angle: np.ndarray) -> np.ndarray:
     return R
 
 
-def positions(spec: ArmSpec, dh: np.ndarray, Q: np.ndarray, want_jacobian: bool = False
-              ) -> tuple[np.ndarray, np.ndarray | None]:
-    """Tool positions (N, 3) for joint values ``Q`` (N, n) with the DH table ``dh`` (n, 4), in m.
+def positions(spec: ArmSpec, dh: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """Tool positions (N, 3) for joint values ``Q`` (N, n) with the DH table ``dh`` (n, 4), in m."""
+    return _walk(spec, dh, Q, want_jacobian=False)[0]
 
-    With ``want_jacobian``, also ∂p/∂dh as (N, 3, n, 4): each elementary transform of a link is a rotation
-    about, or a translation along, its current x or z axis, so its parameter moves the tool by
-    ``u × (p − o)`` or ``u`` (axis ``u`` and origin ``o`` in the world frame, just before it).
+
+def position_jacobian(spec: ArmSpec, dh: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tool positions (N, 3) and their derivatives ∂p/∂dh (N, 3, n, 4), in m per rad or m per m.
+
+    Each elementary transform of a link is a rotation about, or a translation along, its current x or z axis,
+    so its parameter moves the tool by ``u × (p − o)`` or ``u`` (axis ``u`` and origin ``o`` in the world
+    frame, just before it).
     """
+    p, J = _walk(spec, dh, Q, want_jacobian=True)
+    assert J is not None
+    return p, J
+
+
+def _walk(spec: ArmSpec, dh: np.ndarray, Q: np.ndarray, want_jacobian: bool
+          ) -> tuple[np.ndarray, np.ndarray | None]:
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
     nb, n = Q.shape
     R = np.broadcast_to(spec.T_world_base[:3, :3], (nb, 3, 3)).copy()
@@ -207,8 +218,7 @@ def probe_poses(spec: ArmSpec, count: int = _PROBE_POSES, seed: int = 0) -> np.n
 
 def _columns(spec: ArmSpec, params: list[Param], Q: np.ndarray) -> np.ndarray:
     """Identification Jacobian (3N, len(params)) at the configured parameters, m per unit."""
-    _, J = positions(spec, dh_table(spec), Q, want_jacobian=True)
-    assert J is not None
+    _, J = position_jacobian(spec, dh_table(spec), Q)
     return np.stack([J[:, :, p.joint, _COLUMN[p.kind]].reshape(-1) for p in params], axis=1)
 
 
@@ -334,11 +344,10 @@ def calibrate(spec: ArmSpec, Q: np.ndarray, P_m: np.ndarray, fit: FitMode = FitM
         return dh
 
     def residual(x: np.ndarray) -> np.ndarray:
-        return (positions(spec, table(x), Qf)[0] - Pf).ravel()
+        return (positions(spec, table(x), Qf) - Pf).ravel()
 
     def jacobian(x: np.ndarray) -> np.ndarray:
-        _, J = positions(spec, table(x), Qf, want_jacobian=True)
-        assert J is not None
+        _, J = position_jacobian(spec, table(x), Qf)
         return J[:, :, rows, cols].reshape(-1, len(free))
 
     x0 = np.zeros(len(free))
@@ -353,8 +362,8 @@ def calibrate(spec: ArmSpec, Q: np.ndarray, P_m: np.ndarray, fit: FitMode = FitM
     fitted = with_dh(spec, table(sol.x))
     validation = None
     if len(test):
-        validation = (Errors.of(positions(spec, dh0, Q[test])[0] - P_m[test]),
-                      Errors.of(positions(fitted, table(sol.x), Q[test])[0] - P_m[test]))
+        validation = (Errors.of(positions(spec, dh0, Q[test]) - P_m[test]),
+                      Errors.of(positions(fitted, table(sol.x), Q[test]) - P_m[test]))
     return KinematicFit(
         spec=fitted, free=tuple(free), delta=sol.x, sigma=sigma, held=tuple(held),
         before=Errors.of(residual(x0)), after=Errors.of(sol.fun), condition_number=cond,
@@ -370,10 +379,10 @@ def synthetic_samples(spec: ArmSpec, true_spec: ArmSpec, count: int, noise_m: fl
     lo = np.array([j.limits[0] for j in spec.joints])
     hi = np.array([j.limits[1] for j in spec.joints])
     Q = rng.uniform(lo, hi, size=(count, spec.dof))
-    P = positions(true_spec, dh_table(true_spec), Q)[0] + rng.normal(0.0, noise_m, size=(count, 3))
+    P = positions(true_spec, dh_table(true_spec), Q) + rng.normal(0.0, noise_m, size=(count, 3))
     return Q, P
 
 
 __all__ = ["CalibrationError", "Errors", "FitMode", "Held", "KinematicFit", "Param", "ParamKind", "calibrate",
-           "candidates", "dh_table", "held_out_rows", "identifiable", "min_samples", "positions", "probe_poses",
-           "synthetic_samples", "with_dh"]
+           "candidates", "dh_table", "held_out_rows", "identifiable", "min_samples", "position_jacobian",
+           "positions", "probe_poses", "synthetic_samples", "with_dh"]

@@ -141,11 +141,29 @@ def _decimals(spec: ArmSpec, is_angle: bool) -> int:
     return {LengthUnit.MM: 6, LengthUnit.CM: 7, LengthUnit.M: 9}[spec.length_unit]
 
 
+class _Fixed(float):
+    """A float written in fixed-point with ``decimals`` digits (trailing zeros dropped), never as 1e-06,
+    which YAML 1.1 readers such as PyYAML would take for a string."""
+
+    decimals: int
+
+    def __new__(cls, value: float, decimals: int) -> _Fixed:
+        out = super().__new__(cls, round(value, decimals) + 0.0)
+        out.decimals = decimals
+        return out
+
+    def text(self) -> str:
+        digits = f"{float(self):.{self.decimals}f}".rstrip("0")
+        return digits + "0" if digits.endswith(".") else digits
+
+
 def _round_trip() -> YAML:
     yaml = YAML()  # round-trip: keeps comments, order and styles
     yaml.width = 4096  # never re-wrap a flow mapping mid-value
     yaml.preserve_quotes = True
     yaml.indent(mapping=2, sequence=4, offset=2)
+    yaml.representer.add_representer(
+        _Fixed, lambda rep, v: rep.represent_scalar("tag:yaml.org,2002:float", v.text()))
     return yaml
 
 
@@ -165,7 +183,7 @@ def corrected_config(text: str, spec: ArmSpec, fit: KinematicFit, samples_name: 
         joint = doc["joints"][param.joint]
         col = {"theta": 0, "d": 1, "a": 2, "alpha": 3}[param.kind.value]
         factor = spec.angle_unit.to_si if param.kind.is_angle else spec.length_unit.to_si
-        value = round(float(new[param.joint, col]) / factor, _decimals(spec, param.kind.is_angle)) + 0.0
+        value = _Fixed(float(new[param.joint, col]) / factor, _decimals(spec, param.kind.is_angle))
         key = param.kind.value
         if key in joint:
             joint[key] = value
@@ -178,8 +196,8 @@ def corrected_config(text: str, spec: ArmSpec, fit: KinematicFit, samples_name: 
     note["file"] = samples_name
     note["samples"] = fit.samples
     note["fit"] = fit.fit.value
-    note["rms_before"] = round(fit.before.rms_m / lu, 6)
-    note["rms_after"] = round(fit.after.rms_m / lu, 6)
+    note["rms_before"] = _Fixed(fit.before.rms_m / lu, _decimals(spec, False))
+    note["rms_after"] = _Fixed(fit.after.rms_m / lu, _decimals(spec, False))
     note.fa.set_flow_style()
     if "calibrated" in doc:
         doc["calibrated"] = note

@@ -6,11 +6,13 @@ FK (``robokin.Arm``), not from the calibration's own model, so a model error can
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml as stdyaml
 from ruamel.yaml import YAML
 
 import robokin
@@ -24,11 +26,12 @@ from robokin.kincal import (
     calibrate,
     dh_table,
     identifiable,
+    position_jacobian,
     positions,
     probe_poses,
     with_dh,
 )
-from robokin.kincal_io import read_samples, samples_csv
+from robokin.kincal_io import _Fixed, _round_trip, read_samples, samples_csv
 from tests.conftest import CONFIGS, SHIPPED
 
 OMX = str(CONFIGS / "openmanipulator_x.yaml")
@@ -68,7 +71,7 @@ def test_model_positions_and_jacobian_match_production_fk_and_finite_differences
     rng = np.random.default_rng(7)
     dh = dh_table(spec) + rng.normal(0, [0.02, 0.003, 0.003, 0.02], size=(spec.dof, 4))
     Q = probe_poses(spec, 20, seed=3)
-    p, J = positions(spec, dh, Q, want_jacobian=True)
+    p, J = position_jacobian(spec, dh, Q)
     np.testing.assert_allclose(p, robokin.Arm(with_dh(spec, dh)).fk(Q)[:, :3, 3], atol=1e-12)
     eps = 1e-6
     for i in range(spec.dof):
@@ -76,7 +79,7 @@ def test_model_positions_and_jacobian_match_production_fk_and_finite_differences
             hi, lo = dh.copy(), dh.copy()
             hi[i, c] += eps
             lo[i, c] -= eps
-            fd = (positions(spec, hi, Q)[0] - positions(spec, lo, Q)[0]) / (2 * eps)
+            fd = (positions(spec, hi, Q) - positions(spec, lo, Q)) / (2 * eps)
             np.testing.assert_allclose(J[:, :, i, c], fd, atol=1e-8)
 
 
@@ -149,7 +152,7 @@ def test_too_few_samples_refused():
     spec = load_arm_spec(OMX)
     Q = probe_poses(spec, 3, seed=1)
     with pytest.raises(CalibrationError, match=r"too few samples: 3 sample.*10 parameters.*at least 4"):
-        calibrate(spec, Q, positions(spec, dh_table(spec), Q)[0], FitMode.LENGTHS)
+        calibrate(spec, Q, positions(spec, dh_table(spec), Q), FitMode.LENGTHS)
 
 
 def test_joint_that_never_moves_refused():
@@ -157,14 +160,14 @@ def test_joint_that_never_moves_refused():
     Q = probe_poses(spec, 40, seed=1)
     Q[:, 3] = 0.3
     with pytest.raises(CalibrationError, match="joint 'forearm_roll' never moves"):
-        calibrate(spec, Q, positions(spec, dh_table(spec), Q)[0], FitMode.OFFSETS)
+        calibrate(spec, Q, positions(spec, dh_table(spec), Q), FitMode.OFFSETS)
 
 
 def test_joint_whose_offset_cannot_be_seen_need_not_move():
     spec = load_arm_spec(UR5)
     Q = probe_poses(spec, 30, seed=1)
     Q[:, 5] = 0.0  # wrist_3 turns the tool about its own axis: held fixed, so it may stay put
-    fit = calibrate(spec, Q, positions(spec, dh_table(spec), Q)[0], FitMode.OFFSETS)
+    fit = calibrate(spec, Q, positions(spec, dh_table(spec), Q), FitMode.OFFSETS)
     assert "wrist_3.theta" in [h.param.name for h in fit.held]
 
 
@@ -173,7 +176,7 @@ def test_rank_deficient_set_refused():
     spec = load_arm_spec(OMX)
     Q = np.repeat(probe_poses(spec, 2, seed=4), 20, axis=0)
     with pytest.raises(CalibrationError, match="rank-deficient sample set: the samples identify only 6 of 10"):
-        calibrate(spec, Q, positions(spec, dh_table(spec), Q)[0], FitMode.LENGTHS)
+        calibrate(spec, Q, positions(spec, dh_table(spec), Q), FitMode.LENGTHS)
 
 
 # ---------------------------------------------------------------------------- CLI
@@ -281,7 +284,7 @@ def test_cli_bad_input_exit_2(capsys, tmp_path, omx_samples):
 def test_samples_header_q1_to_qn_or_names_in_any_order(tmp_path):
     spec = load_arm_spec(OMX)
     Q = probe_poses(spec, 5, seed=2)
-    P = positions(spec, dh_table(spec), Q)[0]
+    P = positions(spec, dh_table(spec), Q)
     text = samples_csv(spec, Q, P)
     by_name = tmp_path / "names.csv"
     by_name.write_text(text)
@@ -329,6 +332,19 @@ def test_config_in_metres_and_radians(capsys, tmp_path):
     assert data["corrections"]["phi2.theta"]["delta"] == pytest.approx(-0.02, abs=1e-7)
     assert data["corrections"]["phi2.a"]["delta"] == pytest.approx(2.0, abs=1e-5)
     assert "limits: [-2*pi, 2*pi]" in new.read_text()
+
+
+@pytest.mark.parametrize("value", [1e-6, -1e-6, 1.5e-7, 123.4567891, -0.0, 2.0, -1234567.25])
+def test_written_numbers_read_back_as_numbers_by_any_yaml_reader(value):
+    """Fixed-point, never ``1e-06`` (a string to YAML 1.1 readers such as PyYAML)."""
+    yaml = _round_trip()
+    doc = yaml.load("v: 0\n")
+    doc["v"] = _Fixed(value, 6)
+    buf = io.StringIO()
+    yaml.dump(doc, buf)
+    read = YAML(typ="safe", pure=True).load(buf.getvalue())["v"]
+    assert isinstance(stdyaml.safe_load(buf.getvalue())["v"], float)
+    assert read == pytest.approx(round(value, 6), abs=1e-12)
 
 
 def test_loader_checks_the_calibrated_note():
