@@ -211,9 +211,13 @@ def candidates(spec: ArmSpec, fit: FitMode) -> list[Param]:
 
 def probe_poses(spec: ArmSpec, count: int = _PROBE_POSES, seed: int = 0) -> np.ndarray:
     """``count`` joint vectors drawn uniformly inside the limits (rad / m), reproducibly."""
+    return _uniform(spec, np.random.default_rng(seed), count)
+
+
+def _uniform(spec: ArmSpec, rng: np.random.Generator, count: int) -> np.ndarray:
     lo = np.array([j.limits[0] for j in spec.joints])
     hi = np.array([j.limits[1] for j in spec.joints])
-    return np.random.default_rng(seed).uniform(lo, hi, size=(count, spec.dof))
+    return rng.uniform(lo, hi, size=(count, spec.dof))
 
 
 def _columns(spec: ArmSpec, params: list[Param], Q: np.ndarray) -> np.ndarray:
@@ -283,6 +287,8 @@ def min_samples(parameters: int) -> int:
 
 def _check_samples(spec: ArmSpec, free: list[Param], Q: np.ndarray, fit: FitMode) -> tuple[float, float]:
     """Refuse sets that cannot identify ``free``; return (condition number, smallest singular value)."""
+    if not free:
+        raise CalibrationError(f"nothing to fit: no parameter of --fit {fit.value} moves the tool point")
     n_samples = Q.shape[0]
     need = min_samples(len(free))
     if n_samples < need:
@@ -376,9 +382,7 @@ def synthetic_samples(spec: ArmSpec, true_spec: ArmSpec, count: int, noise_m: fl
     """``count`` samples of the arm ``true_spec``: joint values uniform inside ``spec``'s limits, the true
     tool positions plus Gaussian noise of ``noise_m`` per axis. Returns (Q (N, n) rad / m, P (N, 3) m)."""
     rng = np.random.default_rng(seed)
-    lo = np.array([j.limits[0] for j in spec.joints])
-    hi = np.array([j.limits[1] for j in spec.joints])
-    Q = rng.uniform(lo, hi, size=(count, spec.dof))
+    Q = _uniform(spec, rng, count)
     P = positions(true_spec, dh_table(true_spec), Q) + rng.normal(0.0, noise_m, size=(count, 3))
     return Q, P
 
