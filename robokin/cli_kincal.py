@@ -172,19 +172,19 @@ def cmd_sample_kinematics(args: argparse.Namespace) -> int:
 def add_kincal_verbs(sub: Any) -> None:
     c = sub.add_parser(
         "calibrate-kinematics", help="fit DH parameters to measured tool positions; write a corrected config",
-        description="Kinematic calibration. SAMPLES.csv holds joint values and the measured tool position, one "
-                    "sample a row, under a header q1..qn,x,y,z (or the joint names instead of q1..qn), in the "
-                    "config's units, the position in the config's world frame. Nonlinear least squares fits "
-                    "the joint zero offsets (theta of revolute, d of prismatic joints); --fit lengths also a "
-                    "and d, --fit all also alpha. Parameters position samples cannot identify (redundant "
-                    "with others, or without effect on the tool point) are held fixed and named. Refused "
-                    "(exit 1) when the samples are too few, a fitted joint never moves, or the set is "
-                    "rank-deficient.",
+        description="Kinematic calibration: fit the arm's DH parameters to measured tool positions.\n\n"
+                    "SAMPLES.csv holds one sample a row under a header q1..qn,x,y,z (or the joint names\n"
+                    "instead of q1..qn): joint values and the measured tool position, in the config's units,\n"
+                    "the position in the config's world frame. Nonlinear least squares fits the joint zero\n"
+                    "offsets (theta of revolute, d of prismatic joints); --fit lengths also a and d, --fit all\n"
+                    "also alpha. Parameters position samples cannot identify (redundant with others, or\n"
+                    "without effect on the tool point) are held fixed and named. Refused (exit 1) when the\n"
+                    "samples are too few, a fitted joint never moves, or the set is rank-deficient.",
         epilog="Example:\n"
-               "  robokin sample-kinematics configs/openmanipulator_x.yaml --true true.yaml 40 --noise 0.1 "
-               "-o samples.csv\n"
-               "  robokin calibrate-kinematics configs/openmanipulator_x.yaml samples.csv --fit lengths "
-               "--validate 10 -o calibrated.yaml",
+               "  robokin sample-kinematics configs/openmanipulator_x.yaml \\\n"
+               "      --true tests/data/openmanipulator_x_true.yaml 50 --noise 0.1 -o samples.csv\n"
+               "  robokin calibrate-kinematics configs/openmanipulator_x.yaml samples.csv \\\n"
+               "      --fit lengths --validate 10 -o calibrated.yaml",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     c.add_argument("config", metavar="CONFIG", help="arm config (YAML): the nominal parameters")
     c.add_argument("samples", metavar="SAMPLES.csv", help="joint values and measured tool positions")
