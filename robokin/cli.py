@@ -286,7 +286,8 @@ def build_parser() -> _Parser:
                "  robokin sim-bus configs/openmanipulator_x.yaml --link /tmp/omx &   # a simulated arm\n"
                "  robokin scan --port /tmp/omx --json\n"
                "  robokin servo /tmp/omx 11 get present_position\n"
-               "Exit codes: 0 ok, 1 not achievable (e.g. unreachable target), 2 bad input.",
+               "Exit codes: 0 ok; 1 could not be done (an unreachable target, a refusal, a servo or the port\n"
+               "failing: the message names it); 2 bad input; 130 interrupted (Ctrl-C: the arm decelerated and holds).",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--version", action="version", version=f"robokin {__version__}")
     sub = p.add_subparsers(dest="verb", metavar="VERB", parser_class=_Parser)
@@ -369,6 +370,9 @@ def run(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return EXIT_OK
+    except OSError as exc:  # a file or device the OS refused, outside any driver
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
 
 
 def main() -> None:

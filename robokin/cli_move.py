@@ -46,6 +46,23 @@ def _session(args: argparse.Namespace) -> ArmSession:
     return connect(args.config, port=args.port, sim=args.sim, baudrate=args.baudrate)
 
 
+def _say_setup(args: argparse.Namespace, session: ArmSession) -> None:
+    """One stderr line of what the connect-time check set up and noticed (not with --json)."""
+    report = session.check_report
+    if report is None or args.json or not (report.changed or report.notes):
+        return
+    print(f"robokin {args.verb}: " + "; ".join([*(f"set {c}" for c in report.changed),
+                                                *(f"note: {n}" for n in report.notes)]), file=sys.stderr)
+
+
+def _check_pace(args: argparse.Namespace, names: tuple[str, ...]) -> None:
+    """Pace options must be positive numbers (bad input: exit 2, before anything connects)."""
+    for name in names:
+        v = getattr(args, name, None)
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise MoveCliError(f"--{name} must be a number > 0, got {v}", 2)
+
+
 def _units(session: ArmSession) -> tuple[float, float, str, str]:
     spec = session.arm.spec
     return spec.length_unit.to_si, spec.angle_unit.to_si, spec.length_unit.value, spec.angle_unit.value
@@ -80,6 +97,7 @@ def _print_joints(con: Any, session: ArmSession, joints_cfg: list[float]) -> Non
 def _run_motion(args: argparse.Namespace, session: ArmSession, verb: str, motion: Any) -> int:
     """Run ``motion(progress_callback) -> MoveReport`` with a progress bar on a terminal; Ctrl-C → 130 with
     where the arm holds; a stop mid-move → one-line error; else the report."""
+    _say_setup(args, session)
     prog, cb = _progress(not args.json and sys.stderr.isatty())
     try:
         if prog:
@@ -136,10 +154,7 @@ def cmd_move(args: argparse.Namespace) -> int:
     for name, values in (("target", [args.x, args.y, args.z]), ("--rpy", args.rpy or [])):
         if not all(math.isfinite(v) for v in values):
             raise MoveCliError(f"{name}: values must be finite numbers", 2)
-    for name in ("speed", "duration", "rate", "tolerance"):
-        v = getattr(args, name)
-        if v is not None and not v > 0:
-            raise MoveCliError(f"--{name} must be > 0, got {v}", 2)
+    _check_pace(args, ("speed", "duration", "rate", "tolerance"))
     with _session(args) as session:
         m_per, rad_per, _, _ = _units(session)
         _default_tolerance(args, m_per)
@@ -162,6 +177,7 @@ def cmd_pose(args: argparse.Namespace) -> int:
         if args.json:
             sys.stdout.write(json.dumps(out, indent=2) + "\n")
             return 0
+        _say_setup(args, session)
         con = console()
         con.print(f"{session.arm.name}: tool at [{', '.join(f'{v:.4g}' for v in out['position'])}] {lu}")
         _print_joints(con, session, out["joints"])
@@ -169,6 +185,7 @@ def cmd_pose(args: argparse.Namespace) -> int:
 
 
 def cmd_home(args: argparse.Namespace) -> int:
+    _check_pace(args, ("duration", "rate", "tolerance"))
     with _session(args) as session:
         m_per = session.arm.spec.length_unit.to_si
         _default_tolerance(args, m_per)
@@ -183,6 +200,7 @@ def cmd_torque(args: argparse.Namespace) -> int:
         if not on:
             print("robokin torque: torque off — a raised arm will fall; support it", file=sys.stderr)
         session.torque(on)
+        _say_setup(args, session)
         if args.json:
             sys.stdout.write(json.dumps({"torque": on, "ids": session.ids}) + "\n")
         else:

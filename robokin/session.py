@@ -272,9 +272,8 @@ class ArmSession:
         for sid in self.ids:
             try:
                 self.bus.write(sid, Register.TORQUE_ENABLE, 0)
-            except HardwareAlertError as exc:  # written and answered; the alert only reports a latched error
-                if self.bus.read(sid, Register.TORQUE_ENABLE) != 0:
-                    failed.append(f"servo {sid} ({exc})")
+            except HardwareAlertError:  # written and answered: the alert bit reports a latched error, whose
+                pass  # shutdown has turned torque off already
             except DriverError as exc:
                 failed.append(f"servo {sid} ({exc})")
         if failed:
