@@ -43,7 +43,8 @@ def _r(v: float) -> float:
 def _session(args: argparse.Namespace) -> ArmSession:
     if args.sim and args.port:
         raise MoveCliError("give either --port PATH or --sim, not both", 2)
-    return connect(args.config, port=args.port, sim=args.sim, baudrate=args.baudrate)
+    return connect(args.config, port=args.port, sim=args.sim, baudrate=args.baudrate,
+                   calibration=getattr(args, "calibration", None))
 
 
 def _units(session: ArmSession) -> tuple[float, float, str, str]:
@@ -197,6 +198,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     where.add_argument("--sim", action="store_true", help="an in-process simulated bus built from the config")
     p.add_argument("--baudrate", type=int, metavar="B", help="bit/s (default: the config's, else 1000000)")
     p.add_argument("--json", action="store_true", help="machine-readable output only")
+    p.add_argument("--calibration", metavar="FILE", help="servo calibration file (default: the config's "
+                                                          "calibration.file; see 'robokin calibrate')")
 
 
 def add_move_verbs(sub: Any) -> None:

@@ -18,18 +18,31 @@ import numpy as np
 import yaml
 
 from robokin.errors import ConfigError
-from robokin.spec import ArmSpec, BusSpec, Convention, JointSpec, JointType, ServoSpec
+from robokin.spec import (
+    DIRECTION_MIN_MOVE_M,
+    DIRECTION_MIN_MOVE_RAD,
+    ArmSpec,
+    BusSpec,
+    CalibrationPose,
+    CalibrationSpec,
+    Convention,
+    JointSpec,
+    JointType,
+    ServoSpec,
+)
 from robokin.transforms import pose_from_xyz_rpy
 from robokin.units import AngleUnit, LengthUnit
 from robokin.yaml_lines import LineDict, LineList, load_with_lines
 
-TOP_KEYS = ("name", "description", "source", "units", "convention", "base", "tool", "joints", "bus")
+TOP_KEYS = ("name", "description", "source", "units", "convention", "base", "tool", "joints", "bus", "calibration")
 UNITS_KEYS = ("length", "angle")
 FRAME_KEYS = ("xyz", "rpy")
 JOINT_KEYS = ("name", "type", "a", "alpha", "d", "theta", "limits", "servo", "max_velocity",
               "max_acceleration", "source")
 SERVO_KEYS = ("id", "model", "zero_tick", "direction", "gear_ratio", "travel_per_rev")
 BUS_KEYS = ("port", "baudrate", "protocol")
+CALIBRATION_KEYS = ("file", "poses")
+POSE_KEYS = ("name", "joints", "say")
 
 _BAUDRATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)
 
@@ -271,6 +284,70 @@ def _bus(ctx: _Ctx, raw: Any, line: int | None) -> BusSpec:
     return BusSpec(port=port, baudrate=baud, protocol=protocol)
 
 
+def _pose(ctx: _Ctx, raw: Any, key: str, line: int | None, joints: tuple[JointSpec, ...], m_per: float,
+          rad_per: float) -> CalibrationPose:
+    pose = _as_mapping(ctx, raw, key, line)
+    _check_keys(ctx, pose, POSE_KEYS, key)
+    for required in ("name", "joints"):
+        if required not in pose:
+            raise ctx.fail(f"{key}.{required}", "missing; a pose needs a name and joints (one value per joint, "
+                                                "config units)", pose.line)
+    name = _string(ctx, pose["name"], f"{key}.name", _line_of(pose, "name")).strip()
+    values = _vector(ctx, pose["joints"], f"{key}.joints", _line_of(pose, "joints"), len(joints))
+    q = []
+    for i, (v, j) in enumerate(zip(values, joints)):
+        f = rad_per if j.is_revolute else m_per
+        lo, hi = j.limits
+        if not lo - 1e-12 <= v * f <= hi + 1e-12:
+            raise ctx.fail(f"{key}.joints[{i}]", f"{j.name} = {v:g} is outside its limits [{lo / f:g}, {hi / f:g}]",
+                           _line_of(pose, "joints"))
+        q.append(v * f)
+    say = "" if pose.get("say") is None else _string(ctx, pose["say"], f"{key}.say", _line_of(pose, "say"))
+    return CalibrationPose(name=name, joints=tuple(q), say=say.strip())
+
+
+def _calibration(ctx: _Ctx, raw: Any, line: int | None, joints: tuple[JointSpec, ...], raw_joints: list,
+                 m_per: float, rad_per: float) -> CalibrationSpec:
+    """The ``calibration:`` block: ``file`` (relative to the config) and ``poses`` (first: zeros; second, if
+    declared: directions, so it must move every joint that does not declare ``servo.direction``)."""
+    if raw is None:
+        return CalibrationSpec()
+    mapping = _as_mapping(ctx, raw, "calibration", line)
+    _check_keys(ctx, mapping, CALIBRATION_KEYS, "calibration")
+    file = None
+    if mapping.get("file") is not None:
+        file = _string(ctx, mapping["file"], "calibration.file", _line_of(mapping, "file")).strip()
+        if ctx.path and not Path(file).is_absolute():
+            file = str(Path(ctx.path).parent / file)
+    raw_poses = mapping.get("poses")
+    if raw_poses is None:
+        return CalibrationSpec(file=file)
+    if not isinstance(raw_poses, list) or not 1 <= len(raw_poses) <= 2:
+        raise ctx.fail("calibration.poses", "expected a list of 1 or 2 poses ({name, joints, say}; the first "
+                                            f"sets the zeros, the second the directions), got {_show(raw_poses)}",
+                       _line_of(mapping, "poses"))
+    poses: list[CalibrationPose] = []
+    for k, raw_pose in enumerate(raw_poses):
+        pose = _pose(ctx, raw_pose, f"calibration.poses[{k}]", _line_of(raw_poses, k), joints, m_per, rad_per)
+        if any(p.name == pose.name for p in poses):
+            raise ctx.fail(f"calibration.poses[{k}].name", f"duplicate pose name {pose.name!r}",
+                           _line_of(raw_pose, "name"))
+        poses.append(pose)
+    if len(poses) == 2:
+        for i, j in enumerate(joints):
+            declared = isinstance(raw_joints[i].get("servo"), dict) and "direction" in raw_joints[i]["servo"]
+            need = DIRECTION_MIN_MOVE_RAD if j.is_revolute else DIRECTION_MIN_MOVE_M
+            moved = abs(poses[1].joints[i] - poses[0].joints[i])
+            if j.servo is not None and not declared and moved < 2 * need:
+                f = rad_per if j.is_revolute else m_per
+                raise ctx.fail("calibration.poses[1].joints", f"{j.name} moves {moved / f:g} from pose "
+                                                              f"{poses[0].name!r}; the direction pose must move "
+                                                              f"every joint at least {2 * need / f:g}, or declare "
+                                                              f"joints[{i}].servo.direction",
+                               _line_of(raw_poses[1], "joints"))
+    return CalibrationSpec(file=file, poses=tuple(poses))
+
+
 def parse_arm(data: Any, path: str | None = None) -> ArmSpec:
     """Validate a parsed YAML document (as from :func:`robokin.yaml_lines.load_with_lines`) into a spec."""
     ctx = _Ctx(path)
@@ -320,12 +397,15 @@ def parse_arm(data: Any, path: str | None = None) -> ArmSpec:
     T_world_base = _frame(ctx, top.get("base"), "base", _line_of(top, "base"), m_per, rad_per)
     T_flange_tool = _frame(ctx, top.get("tool"), "tool", _line_of(top, "tool"), m_per, rad_per)
     bus = _bus(ctx, top.get("bus"), _line_of(top, "bus"))
+    calibration = _calibration(ctx, top.get("calibration"), _line_of(top, "calibration"), joints, raw_joints,
+                               m_per, rad_per)
     source = top.get("source")
     description = top.get("description")
     return ArmSpec(name=name, convention=convention, joints=joints, T_world_base=T_world_base,
                    T_flange_tool=T_flange_tool, length_unit=length_unit, angle_unit=angle_unit, bus=bus,
                    source=None if source is None else str(source),
-                   description=None if description is None else str(description), path=path)
+                   description=None if description is None else str(description), path=path,
+                   calibration=calibration)
 
 
 def parse_arm_text(text: str, path: str | None = None) -> ArmSpec:

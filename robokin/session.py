@@ -30,6 +30,7 @@ from drivers.control_table import Register, model
 from drivers.errors import CommunicationError, DriverError, HardwareAlertError
 from drivers.joints import JointMapping
 from robokin.arm import Arm, load_arm
+from robokin.calibration import calibrated_arm
 from robokin.errors import ConfigError, RobokinError
 from robokin.planning import Trajectory, joint_move, linear_move, min_duration_s
 
@@ -394,11 +395,13 @@ def bus_settings(spec: ArmSpec) -> tuple[int, int]:
 
 
 def connect(config: str | Path | Arm, *, port: str | None = None, sim: bool = False,
-            baudrate: int | None = None, check: bool = True, sim_faults=None, wire_timing: bool = False
-            ) -> ArmSession:
+            baudrate: int | None = None, check: bool = True, sim_faults=None, wire_timing: bool = False,
+            calibration=None) -> ArmSession:
     """Open a session with the arm of ``config``: on ``port`` (default: the config's ``bus.port``), or on an
-    in-process simulated bus built from the config (``sim=True``). Checks every servo (``check``)."""
+    in-process simulated bus built from the config (``sim=True``). Checks every servo (``check``).
+    ``calibration``: a servo calibration file (default: the config's ``calibration.file``; False: none)."""
     arm = config if isinstance(config, Arm) else load_arm(config)
+    arm = calibrated_arm(arm, calibration)
     spec = arm.spec
     if not any(j.servo for j in spec.joints):
         raise ConfigError("the config names no servos (joints[*].servo): there is nothing to move",

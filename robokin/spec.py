@@ -6,6 +6,7 @@ read :class:`ServoSpec` and :class:`BusSpec`. Nothing here knows about files or 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -83,6 +84,30 @@ class JointSpec:
         return self.type is JointType.REVOLUTE
 
 
+DIRECTION_MIN_MOVE_RAD = math.radians(5.0)
+"""Servo calibration refuses a direction from a revolute joint that moved less than this between the poses."""
+DIRECTION_MIN_MOVE_M = 0.005
+"""The same for a prismatic joint (m)."""
+
+
+@dataclass(frozen=True)
+class CalibrationPose:
+    """A pose a person puts the arm in for servo calibration: ``joints`` in SI (rad / m), ``say`` how it looks."""
+
+    name: str
+    joints: tuple[float, ...]
+    say: str = ""
+
+
+@dataclass(frozen=True)
+class CalibrationSpec:
+    """The config's ``calibration:`` block. ``file`` is resolved against the config's folder (None: not set);
+    ``poses[0]`` sets the zeros, ``poses[1]`` (if declared) the directions."""
+
+    file: str | None = None
+    poses: tuple[CalibrationPose, ...] = ()
+
+
 @dataclass(frozen=True)
 class ArmSpec:
     """A whole arm: its DH table, fixed base/tool frames, units it was written in, and its bus.
@@ -102,6 +127,7 @@ class ArmSpec:
     source: str | None = None
     description: str | None = None
     path: str | None = None
+    calibration: CalibrationSpec = field(default_factory=CalibrationSpec)
 
     @property
     def dof(self) -> int:
