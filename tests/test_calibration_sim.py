@@ -29,6 +29,8 @@ from drivers.sim.port import register, unregister
 from robokin.arm import load_arm
 from robokin.calibration import load_calibration
 from robokin.cli import run
+from robokin.errors import JointValueError
+from robokin.session import connect
 from robokin.simulated import sim_bus_for
 from tests.conftest import CONFIGS
 
@@ -306,3 +308,92 @@ def test_range_across_the_encoder_seam_keeps_one_range(monkeypatch, tmp_path):
         assert any("seam" in w for w in out["warnings"])
     finally:
         unregister("seam")
+
+
+def wait_for_step(path: Path, step: str, guard_s: float = 120.0) -> None:
+    """Block until the calibration file records ``step`` (a hang guard, not a timing assertion)."""
+    deadline = time.monotonic() + guard_s
+    while not (path.exists() and step in load_calibration(path).steps):
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"no {step} step in {path}")
+        time.sleep(0.01)
+
+
+def test_guided_calibration_with_a_person_at_the_keyboard(monkeypatch, omx_config, capsys):
+    """No --step: pose 1, Enter; pose 2, Enter; the range with Enter at the end; the file and a summary."""
+    cal = omx_config.parent / "omx_calibration.yaml"
+    spec = load_arm(omx_config).spec
+    with mounted_omx(omx_config) as (url, sim, mount):
+        r, w = os.pipe()
+        monkeypatch.setattr(sys, "stdin", os.fdopen(r, "r"))
+        errors = []
+
+        def person() -> None:
+            try:
+                os.write(w, b"\n")  # the arm is in pose 1 (home)
+                wait_for_step(cal, "zero")
+                mount.set_q(np.radians([30, 30, -30, 30]))
+                os.write(w, b"\n")
+                wait_for_step(cal, "direction")
+                for q in sweep_poses(spec, step_deg=40.0):
+                    mount.set_q(q)
+                    wait_reads(sim)
+            except Exception as exc:
+                errors.append(exc)
+            finally:
+                os.write(w, b"\n")
+                os.close(w)
+
+        t = threading.Thread(target=person)
+        t.start()
+        try:
+            code = run(["calibrate", str(omx_config), "--port", url])
+        finally:
+            t.join()
+        assert not errors and code == 0
+        io_ = capsys.readouterr()
+        assert "1/4 zero: put the arm in pose 'home': upper arm straight up" in io_.err
+        assert "2/4 direction" in io_.err and "4/4 saved" in io_.err and "host-side only" in io_.out
+        saved = load_calibration(cal)
+        assert saved.steps == ("zero", "direction", "range")
+        assert {n: j.direction for n, j in saved.joints.items()} == HIDDEN_DIRECTION
+
+
+def test_direction_step_refuses_a_joint_that_did_not_move_and_keeps_the_file(omx_config, capsys):
+    cal = omx_config.parent / "omx_calibration.yaml"
+    with mounted_omx(omx_config) as (url, sim, mount):
+        assert cli("calibrate", omx_config, "--port", url, "--step", "zero")[0] == 0
+        before = cal.read_text()
+        mount.set_q(np.radians([30, 30, 2, 30]))  # the elbow stayed (almost) where it was
+        capsys.readouterr()
+        code, _ = cli("calibrate", omx_config, "--port", url, "--step", "direction")
+        err = capsys.readouterr().err.strip().splitlines()[-1]
+        assert code == 1 and "joint 'elbow' moved only 2.0" in err and "shoulder" not in err
+        assert cal.read_text() == before
+        code, _ = cli("calibrate", omx_config, "--port", url, "--step", "direction", "--pose", "nope")
+        assert code == 2 and "no pose 'nope'" in capsys.readouterr().err
+
+
+def test_check_reports_a_joint_outside_its_recorded_range(monkeypatch, omx_config):
+    with mounted_omx(omx_config) as (url, sim, mount):
+        spec = load_arm(omx_config).spec
+        cli("calibrate", omx_config, "--port", url, "--step", "zero")
+        mount.set_q(np.radians([30, 30, -30, 30]))
+        cli("calibrate", omx_config, "--port", url, "--step", "direction")
+        mount.set_q(np.zeros(4))
+        poses = [q * 0.5 for q in sweep_poses(spec)]  # half of every range
+        assert range_step(monkeypatch, sim, mount, poses, omx_config, "--port", url)[0] == 0
+        assert cli("calibrate", omx_config, "--port", url, "--check")[0] == 0
+        mount.set_q(np.radians([0, 0, 0, 100]))  # the wrist beyond the half range it was moved through
+        code, out = cli("calibrate", omx_config, "--port", url, "--check", "--json")
+        assert code == 1 and len(out["differences"]) == 1 and out["differences"][0].startswith("wrist: reads")
+        mount.set_q(np.zeros(4))
+        assert cli("calibrate", omx_config, "--port", url, "--check")[0] == 0
+        # targets outside the recorded range are refused like those outside the limits, and nothing moves
+        stretched = load_arm(OMX).fk(np.radians([0, 80, 0, 0]))[:3, 3] * 1000  # inside the config's limits
+        before = len(sim.log)
+        code, _ = cli("move", omx_config, *stretched, "--port", url)
+        assert code == 1
+        assert not [i for i in list(sim.log)[before:] if i.inst in (WRITE, 0x83) and i.params[0] in (64, 116)]
+        with connect(omx_config, port=url) as session, pytest.raises(JointValueError, match="shoulder"):
+            session.move_joints(np.radians([0, 80, 0, 0]))
