@@ -334,7 +334,7 @@ def _print(job: _Job, out: dict[str, Any], as_json: bool) -> None:
     con = console()
     t = Table(title=f"{job.spec.name}: servo calibration ({', '.join(out['steps']) or 'no steps'} done)",
               title_justify="left")
-    for col in ("joint", "id", "zero tick", "direction", "range [ticks]", "range"):
+    for col in ("joint", "id", "zero tick", "direction", "range (ticks)", "range"):
         t.add_column(col, justify="left" if col == "joint" else "right")
     for i, (name, jo) in enumerate(out["joints"].items()):
         unit = out["units"]["angle"] if job.spec.joints[i].is_revolute else out["units"]["length"]
