@@ -271,6 +271,12 @@ def test_calibration_of_another_arm_is_refused(monkeypatch, omx_config, capsys):
         assert code == 2 and "widowx" in capsys.readouterr().err
         code, out = cli("calibrate", omx_config, "--port", url, "--check", "--calibration", other, "--json")
         assert code == 1 and "another arm" in out["differences"][0]
+        # --write-servos refuses what a servo cannot hold before it writes anything
+        cal.write_text(text.replace("range_ticks: [488, 4176]", "range_ticks: [0, 4500]"))
+        before = len(sim.log)
+        code, _ = cli("calibrate", omx_config, "--port", url, "--write-servos")
+        assert code == 1 and "waist: the recorded range (4500 ticks) is wider than one turn" in capsys.readouterr().err
+        assert not [i for i in list(sim.log)[before:] if i.inst == WRITE and i.params[0] in (10, 20, 48, 52)]
 
 
 SEAM_ARM = """
