@@ -18,8 +18,8 @@ The file (human-editable; written atomically)::
 
 Ticks are Present Position values in the frame that ``servo`` describes; a joint at value ``q`` (rad / m) reads
 ``zero_tick + direction · q · ticks_per_unit`` (see :class:`drivers.joints.JointMapping`). The pure computations
-(zeros, directions, wrap-aware ranges, the EEPROM frame that ``--write-servos`` stores) are here; the bus work
-is in :mod:`robokin.cli_calibrate`.
+(zeros, directions, wrap-aware ranges, the EEPROM frame that ``--write-servos`` stores) are here; the steps on
+the bus are in :mod:`robokin.calibration_steps`, the command in :mod:`robokin.cli_calibrate`.
 """
 
 from __future__ import annotations
