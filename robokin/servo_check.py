@@ -105,7 +105,10 @@ def _problems(spec: ArmSpec, i: int, m: JointMapping, s: ServoState, v_max: floa
             out.append(f"{who}: Operating Mode is {s.operating_mode}, not a position mode; {fix} operating_mode 3'")
         elif m.needs_extended_mode and s.operating_mode not in MULTI_TURN_MODES:
             out.append(f"{who}: Operating Mode is {s.operating_mode} (one turn) but the joint's range "
-                       f"{m.tick_range()} ticks needs several turns; {fix} operating_mode 4'")
+                       f"{m.tick_range()} ticks leaves one turn (more than one turn, or across the encoder seam "
+                       f"at 0/{m.model.max_tick}); {fix} operating_mode 4', or move the seam out of the range "
+                       "with 'robokin calibrate CONFIG --write-servos'")
+            return out  # the position limits of mode 3 cannot hold such a range anyway
     if s.tick_limits is not None:
         lo, hi = m.tick_range()
         s_lo, s_hi = s.tick_limits
@@ -134,8 +137,8 @@ def _problems(spec: ArmSpec, i: int, m: JointMapping, s: ServoState, v_max: floa
 def check_servos(bus: DynamixelBus, spec: ArmSpec, mappings: list[JointMapping], v_max: np.ndarray,
                  expected: dict[int, dict[Register, int]] | None = None) -> CheckReport:
     """Run the connect-time check (see the module docstring); raises :class:`ServoSetupError` listing every
-    problem, else returns what was read, set and noticed. ``expected``: register values a calibration wrote
-    to the servos (Homing Offset, Drive Mode), refused when they differ."""
+    problem, else returns what was read, set and noticed. ``expected``: register values a calibration was
+    recorded with (Homing Offset, Drive Mode), refused when they differ."""
     bus.connect({m.servo_id: m.model.name for m in mappings})
     ids = [m.servo_id for m in mappings]
     states: dict[int, ServoState] = {}
@@ -151,8 +154,9 @@ def check_servos(bus: DynamixelBus, spec: ArmSpec, mappings: list[JointMapping],
             if value is None:
                 continue
             if reg in want and value != want[reg]:
-                problems.append(f"servo {m.servo_id}: {reg.value} is {value}, the calibration wrote {want[reg]}; "
-                                "recalibrate or 'robokin calibrate … --write-servos' again")
+                problems.append(f"servo {m.servo_id}: {reg.value} is {value}, the calibration was recorded with "
+                                f"{want[reg]}; set it back ('robokin servo {bus.port_name} {m.servo_id} set "
+                                f"{reg.value} {want[reg]}', torque off) or calibrate again")
             elif reg not in want and value != m.model.reg(reg).default:
                 notes.append(f"servo {m.servo_id}: {reg.value} is {value} (not the default "
                              f"{m.model.reg(reg).default}); the config's zero ticks must have been measured with it")

@@ -33,6 +33,7 @@ from drivers.control_table import Register, model
 from drivers.errors import CommunicationError, DriverError, HardwareAlertError, PortError, StatusError
 from drivers.joints import JointMapping
 from robokin.arm import Arm, load_arm
+from robokin.calibration import apply_calibration, recorded_frames, resolve_calibration
 from robokin.errors import ConfigError, RobokinError
 from robokin.monitor import FollowingMonitor
 from robokin.planning import Trajectory, concat, into_limits, joint_move, linear_move, min_duration_s
@@ -480,11 +481,15 @@ def bus_settings(spec: ArmSpec) -> tuple[int, int]:
 
 
 def connect(config: str | Path | Arm, *, port: str | None = None, sim: bool = False,
-            baudrate: int | None = None, check: bool = True, sim_faults=None, wire_timing: bool = False
-            ) -> ArmSession:
+            baudrate: int | None = None, check: bool = True, sim_faults=None, wire_timing: bool = False,
+            calibration=None) -> ArmSession:
     """Open a session with the arm of ``config``: on ``port`` (default: the config's ``bus.port``), or on an
-    in-process simulated bus built from the config (``sim=True``). Checks every servo (``check``)."""
+    in-process simulated bus built from the config (``sim=True``). Checks every servo (``check``).
+    ``calibration``: a servo calibration file (default: the config's ``calibration.file``; False: none)."""
     arm = config if isinstance(config, Arm) else load_arm(config)
+    cal = resolve_calibration(arm, calibration)
+    if cal is not None:
+        arm = Arm(apply_calibration(arm.spec, cal))
     spec = arm.spec
     if not any(j.servo for j in spec.joints):
         raise ConfigError("the config names no servos (joints[*].servo): there is nothing to move",
@@ -506,6 +511,8 @@ def connect(config: str | Path | Arm, *, port: str | None = None, sim: bool = Fa
     try:
         bus.open()
         session = ArmSession(arm, bus, on_close, sim=sim_bus)
+        if cal is not None:
+            session.expected_registers = recorded_frames(cal)
         if check:
             session.check()
     except BaseException:

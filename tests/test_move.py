@@ -165,6 +165,7 @@ def test_move_over_a_pty_end_to_end(tmp_path):
         # pose reads the same
         r = subprocess.run([sys.executable, "-m", "robokin", "pose", str(OMX), "--port", link, "--json"],
                            capture_output=True, text=True, cwd=ROOT, timeout=60)
+        assert r.returncode == 0, r.stderr
         np.testing.assert_allclose(json.loads(r.stdout)["position"], data["position"], atol=1e-6)
 
 
