@@ -35,6 +35,9 @@ class FollowingMonitor:
             raise ValueError("following-error bounds must be > 0")
         self.lag_cycles = lag_cycles
         self._goals: deque[np.ndarray] = deque(maxlen=lag_cycles + 1)
+        self.max_lag = np.zeros_like(self.bound)
+        """The largest following error seen per joint (rad / m): read-back against the goal sent
+        ``lag_cycles`` earlier, beyond what the goal itself moved since."""
 
     @classmethod
     def for_joints(cls, prismatic: list[bool]) -> FollowingMonitor:
@@ -52,6 +55,7 @@ class FollowingMonitor:
         lag = np.abs(np.asarray(q_read, dtype=float) - oldest)
         allowed = self.bound + np.abs(newest - oldest)
         excess = lag - allowed
+        self.max_lag = np.maximum(self.max_lag, np.maximum(lag - np.abs(newest - oldest), 0.0))
         j = int(np.argmax(excess))
         if excess[j] > 0:
             return Lag(j, float(lag[j]), float(allowed[j]))

@@ -96,6 +96,8 @@ class MoveReport:
     stalls: int = 0
     """Cycles longer than two periods (the host stalled); the plan resumed on its own time after each."""
     max_cycle_s: float = 0.0
+    max_following_error: np.ndarray | None = None
+    """Per joint (rad / m), as the monitor measured it (see :class:`robokin.monitor.FollowingMonitor`)."""
     goals: list[np.ndarray] = field(default_factory=list, repr=False)
 
 
@@ -440,7 +442,8 @@ class ArmSession:
                           duration_s=time.perf_counter() - t_start, target_m=a.target_m, cycles=len(sent),
                           achieved_rate_hz=(len(sent) - 1) / elapsed if elapsed > 0 else 0.0, rate_hz=rate_hz,
                           first_motion_s=first_motion, orientation_error_rad=a.orientation_error_rad,
-                          stalls=stalls, max_cycle_s=max_cycle, goals=sent)
+                          stalls=stalls, max_cycle_s=max_cycle, max_following_error=monitor.max_lag.copy(),
+                          goals=sent)
 
     def _watch(self, monitor: FollowingMonitor) -> _Fault | None:
         """Read back once; a fault (lost or alerting servo, a joint that does not follow) or None."""
