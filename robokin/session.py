@@ -38,12 +38,12 @@ from robokin.errors import ConfigError, RobokinError
 from robokin.monitor import FollowingMonitor
 from robokin.planning import Trajectory, concat, into_limits, joint_move, linear_move, min_duration_s
 from robokin.servo_check import CheckReport, check_servos
+from robokin.spec import ArmSpec
 from robokin.streaming import PlanClock
 from robokin.verify import arrival, settle
 
 if TYPE_CHECKING:
     from drivers.sim.bus import SimBus
-    from robokin.spec import ArmSpec
 
 DEFAULT_RATE_HZ = 100.0
 DEFAULT_MAX_ACCEL_RAD_S2 = 4.0
@@ -110,6 +110,41 @@ class _Fault:
     hold_ticks: int | None = None
 
 
+def joint_mappings(spec: ArmSpec) -> list[JointMapping]:
+    """Every joint's value ↔ servo tick mapping, from the config (every joint needs a servo)."""
+    out = []
+    for i, j in enumerate(spec.joints):
+        if j.servo is None:
+            raise ConfigError("every joint needs a servo to move the arm", path=spec.path, key=f"joints[{i}].servo")
+        try:
+            m = model(j.servo.model)
+        except DriverError as exc:
+            raise ConfigError(str(exc), path=spec.path, key=f"joints[{i}].servo.model") from None
+        travel = j.servo.travel_per_rev_m
+        if not j.is_revolute and travel is None:
+            raise ConfigError("a prismatic joint's servo needs travel_per_rev (length per servo turn)",
+                              path=spec.path, key=f"joints[{i}].servo.travel_per_rev")
+        out.append(JointMapping(j.servo.id, m, j.limits[0], j.limits[1], zero_tick=j.servo.zero_tick,
+                                direction=j.servo.direction, gear_ratio=j.servo.gear_ratio,
+                                travel_per_rev_m=None if j.is_revolute else travel))
+    return out
+
+
+def joint_limits(spec: ArmSpec, mappings: list[JointMapping]) -> tuple[np.ndarray, np.ndarray]:
+    """(velocity, acceleration) limits per joint (rad/s, rad/s² or m/s, m/s²) the moves are planned within:
+    the config's, else defaults from the servo's Velocity Limit and :data:`DEFAULT_MAX_ACCEL_RAD_S2`."""
+    v, a = [], []
+    for j, m in zip(spec.joints, mappings):
+        vl = m.model.registers.get(Register.VELOCITY_LIMIT)
+        servo_v = (vl.default * vl.unit_si if vl else 5.0) / m.gear_ratio  # rad/s of the joint
+        if m.prismatic:
+            servo_v *= m.travel_per_rev_m / (2 * math.pi)
+        v.append(j.max_velocity or DEFAULT_VELOCITY_FRACTION * servo_v)
+        a_default = DEFAULT_MAX_ACCEL_RAD_S2 if j.is_revolute else DEFAULT_MAX_ACCEL_RAD_S2 / 10
+        a.append(j.max_acceleration or a_default)
+    return np.array(v), np.array(a)
+
+
 class ArmSession:
     """An :class:`Arm` on a :class:`DynamixelBus`. Use as a context manager; ``close()`` is idempotent and
     leaves torque as it is (turning it off would drop a raised arm)."""
@@ -130,47 +165,15 @@ class ArmSession:
         """The most recent joint values read from the servos (rad / m), by any thread."""
         self.last_read_s = 0.0
         """``time.monotonic()`` of :attr:`last_joints`."""
-        self.mappings = self._mappings()
+        self.mappings = joint_mappings(arm.spec)
         self.ids = [m.servo_id for m in self.mappings]
-        self.v_max, self.a_max = self._limits()
+        self.v_max, self.a_max = joint_limits(arm.spec, self.mappings)
         self.check_report: CheckReport | None = None
         """What :meth:`check` read, set and noticed (None until it ran)."""
         self.expected_registers: dict[int, dict[Register, int]] = {}
         """Register values a calibration wrote to the servos, which :meth:`check` verifies."""
 
     # ---------------------------------------------------------------------------------------------- set-up
-    def _mappings(self) -> list[JointMapping]:
-        spec = self.arm.spec
-        out = []
-        for i, j in enumerate(spec.joints):
-            if j.servo is None:
-                raise ConfigError("every joint needs a servo to move the arm", path=spec.path,
-                                  key=f"joints[{i}].servo")
-            try:
-                m = model(j.servo.model)
-            except DriverError as exc:
-                raise ConfigError(str(exc), path=spec.path, key=f"joints[{i}].servo.model") from None
-            travel = j.servo.travel_per_rev_m
-            if not j.is_revolute and travel is None:
-                raise ConfigError("a prismatic joint's servo needs travel_per_rev (length per servo turn)",
-                                  path=spec.path, key=f"joints[{i}].servo.travel_per_rev")
-            out.append(JointMapping(j.servo.id, m, j.limits[0], j.limits[1], zero_tick=j.servo.zero_tick,
-                                    direction=j.servo.direction, gear_ratio=j.servo.gear_ratio,
-                                    travel_per_rev_m=None if j.is_revolute else travel))
-        return out
-
-    def _limits(self) -> tuple[np.ndarray, np.ndarray]:
-        v, a = [], []
-        for j, m in zip(self.arm.spec.joints, self.mappings):
-            vl = m.model.registers.get(Register.VELOCITY_LIMIT)
-            servo_v = (vl.default * vl.unit_si if vl else 5.0) / m.gear_ratio  # rad/s of the joint
-            if m.prismatic:
-                servo_v *= m.travel_per_rev_m / (2 * math.pi)
-            v.append(j.max_velocity or DEFAULT_VELOCITY_FRACTION * servo_v)
-            a_default = DEFAULT_MAX_ACCEL_RAD_S2 if j.is_revolute else DEFAULT_MAX_ACCEL_RAD_S2 / 10
-            a.append(j.max_acceleration or a_default)
-        return np.array(v), np.array(a)
-
     def check(self) -> CheckReport:
         """Every servo answers with its model and is set up as the moves need (see :mod:`robokin.servo_check`);
         raises :class:`~robokin.servo_check.ServoSetupError` listing every problem with its fix."""
