@@ -1,11 +1,10 @@
-"""CLI verbs that talk to a bus: ``scan``, ``servo`` (registers by name, as in Dynamixel Wizard) and
-``sim-bus`` (serve a config's servos on a pseudo-terminal)."""
+"""CLI verbs that talk to a bus: ``scan`` and ``servo`` (registers by name, as in Dynamixel Wizard). The
+simulator's verbs are in :mod:`robokin.cli_sim`."""
 
 from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 from typing import Any
 
@@ -106,48 +105,9 @@ def cmd_servo(args: argparse.Namespace) -> int:
     return 0
 
 
-# ---------------------------------------------------------------------------------------------- sim-bus
-def cmd_sim_bus(args: argparse.Namespace) -> int:
-    from drivers.sim.bus import Clock
-    from drivers.sim.pty_server import PtyServer, raise_priority
-    from robokin.config import load_arm_spec
-    from robokin.simulated import bus_settings, parse_faults, sim_bus_for
-
-    spec = load_arm_spec(args.config)
-    try:
-        faults = parse_faults(args.faults)
-    except ValueError as exc:
-        raise BusCliError(f"--faults: {exc}", 2) from None
-    if not args.rate > 0:
-        raise BusCliError(f"--rate must be > 0, got {args.rate}", 2)
-    bus = sim_bus_for(spec, faults=faults, clock=Clock(args.rate), wire_timing=args.wire_timing)
-    baudrate, protocol = bus_settings(spec)
-    try:
-        server = PtyServer(bus, args.link, default_baudrate=baudrate)
-    except OSError as exc:
-        raise BusCliError(f"--link {args.link}: {exc}", 2) from None
-
-    def stop(signum: int, _frame: object) -> None:
-        server.stop()
-
-    old = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
-    ids = ", ".join(f"{s.servo_id} ({s.model.name})" for s in bus.servos)
-    priority = raise_priority()
-    print(f"simulating {spec.name}: servos {ids} at {baudrate} bit/s, protocol {protocol}, on {server.link} "
-          f"-> {server.slave_name} ({priority}); Ctrl-C stops", file=sys.stderr, flush=True)
-    try:
-        server.serve_forever()
-    finally:
-        server.close()
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
-    print("sim-bus stopped", file=sys.stderr)
-    return 0
-
-
 # ---------------------------------------------------------------------------------------------- parser
 def add_bus_verbs(sub: Any) -> None:
-    """Register scan / servo / sim-bus on the main parser's subparsers."""
+    """Register scan / servo on the main parser's subparsers (sim-bus lives in :mod:`robokin.cli_sim`)."""
     s = sub.add_parser("scan", help="find the servos on a port (every id, model, firmware)",
                        description="Find every servo on a port: a broadcast ping on Protocol 2.0, id by id on "
                                    "1.0. With --all-baudrates, every common baud rate is tried.")
@@ -176,21 +136,6 @@ def add_bus_verbs(sub: Any) -> None:
     v.add_argument("--protocol", type=int, choices=(1, 2), default=2, help="Dynamixel protocol (default 2)")
     v.add_argument("--json", action="store_true", help="machine-readable output")
     v.set_defaults(func=_servo_checked)
-
-    b = sub.add_parser("sim-bus", help="serve a config's servos on a pseudo-terminal",
-                       description="Simulate the config's servos (ids, models, baud rate, protocol) at the byte "
-                                   "level on a pseudo-terminal and put a symlink at --link: any Dynamixel client "
-                                   "opens it like a USB adapter. State survives reconnects; SIGINT/SIGTERM stop.")
-    b.add_argument("config", metavar="CONFIG", help="arm config (YAML)")
-    b.add_argument("--link", required=True, metavar="PATH", help="where to put the symlink to the pty")
-    b.add_argument("--faults", metavar="SPEC",
-                   help="e.g. silent=12,drop=0.05,corrupt=0.01,garbage=0.01,delay=0.002,overload=13@5,seed=1 "
-                        "(overload=ID@S: servo ID overloads S seconds after the start)")
-    b.add_argument("--wire-timing", action="store_true",
-                   help="answer only after the bytes would have crossed the wire (10 bits a byte, plus Return "
-                        "Delay Time)")
-    b.add_argument("--rate", type=float, default=1.0, help="simulated seconds per real second (default 1)")
-    b.set_defaults(func=cmd_sim_bus)
 
 
 def _servo_checked(args: argparse.Namespace) -> int:

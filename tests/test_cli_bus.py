@@ -27,12 +27,16 @@ def cli(capsys, *argv):
 
 
 @contextmanager
-def sim_bus_process(link: str, *extra: str):
-    proc = subprocess.Popen([sys.executable, "-m", "robokin", "sim-bus", OMX, "--link", link, *extra],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def sim_bus_process(link: str | None, *extra: str, config: str = OMX):
+    """``robokin sim-bus CONFIG --link LINK EXTRA…`` in a child process, yielded once its link (and any
+    --hand socket and --trace file) exist."""
+    argv = [sys.executable, "-m", "robokin", "sim-bus", config, *(["--link", link] if link else []), *extra]
+    waits = [link] if link else []
+    waits += [extra[i + 1] for i, a in enumerate(extra[:-1]) if a in ("--hand", "--trace")]
+    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        for _ in range(200):
-            if os.path.islink(link):
+        for _ in range(400):
+            if all(os.path.lexists(w) for w in waits) and (waits or proc.poll() is not None):
                 break
             if proc.poll() is not None:
                 raise AssertionError(proc.stderr.read())

@@ -7,9 +7,16 @@ Position outside the position limits (position mode) gives Data Limit Error. Pre
 ``direction · actual + Homing Offset`` (Drive Mode bit 0 reverses the direction); Goal Position is read in
 the same frame. REBOOT clears torque and a latched hardware error.
 
-Motion: with torque on, the actual position moves toward the goal under Profile Velocity / Profile
-Acceleration (0 = the model's velocity limit / unlimited), inside the position limits. With torque off the
-shaft can be moved from outside (:meth:`SimServo.move_by_hand`), as calibration needs.
+Motion (:mod:`drivers.sim.motion`, in closed form: a servo idle for minutes costs no more than one idle for a
+millisecond): with torque on, the actual position moves toward the goal under Profile Velocity / Profile
+Acceleration (0 = the model's velocity limit / unlimited), toward a goal inside the position limits; in
+velocity mode (1) at Goal Velocity. In position mode (3) Present Position reads within one turn (a shaft
+turned several times wraps; it does not jump). With torque off the shaft can be moved from outside
+(:meth:`SimServo.move_by_hand`), as calibration needs. A blocked shaft (:meth:`SimServo.block`) stays put.
+
+Faults follow the Shutdown register: a condition whose Shutdown bit is set latches (Hardware Error Status and
+the alert bit on Protocol 2.0, the alarm bits on 1.0) and turns torque off; torque cannot come back on while
+it is latched (REBOOT clears it on 2.0; RESET or a power cycle on 1.0).
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ import math
 from dataclasses import dataclass
 
 from drivers.control_table import Access, Area, ModelSpec, Register, RegisterSpec
+from drivers.sim import motion
 
 ERR_RESULT_FAIL, ERR_INSTRUCTION, ERR_CRC, ERR_DATA_RANGE, ERR_DATA_LENGTH, ERR_DATA_LIMIT, ERR_ACCESS = range(1, 8)
 ALERT = 0x80
@@ -26,7 +34,9 @@ HW_INPUT_VOLTAGE, HW_OVERHEATING, HW_ENCODER, HW_ELECTRICAL_SHOCK, HW_OVERLOAD =
 # Protocol 1.0 status bits
 P1_ANGLE_LIMIT, P1_RANGE, P1_CHECKSUM, P1_OVERLOAD, P1_INSTRUCTION = 0x02, 0x08, 0x10, 0x20, 0x40
 
-_SUBSTEP_S = 1e-3
+EXTENDED_GOAL_LIMIT = 1_048_575
+"""|Goal Position| in extended position mode (4) and current-based position (5), e-manual."""
+MODE_VELOCITY, MODE_POSITION, MODE_EXTENDED, MODE_CURRENT_POSITION = 1, 3, 4, 5
 
 
 @dataclass
@@ -53,6 +63,8 @@ class SimServo:
         self._p1_alarm = 0  # Protocol 1.0 alarm bits latched by trip(), carried by every status
         self.time_s = 0.0
         self.load_ticks_s2: float = 0.0
+        self.blocked = False
+        """The shaft is stuck (a fault): it no longer follows the goal."""
         # at power-up the goal is where the shaft is (so enabling torque does not move it)
         self.set(Register.GOAL_POSITION, round(self.reported(self.motion.position)))
         self._sync_present()
@@ -68,6 +80,7 @@ class SimServo:
             self.set(Register.ID, old_id)
         if old_baud is not None:
             self.set(Register.BAUD_RATE, old_baud)
+        self._p1_alarm = 0
 
     def _store(self, spec: RegisterSpec, value: int) -> None:
         mask = (1 << (8 * spec.size)) - 1
@@ -85,6 +98,10 @@ class SimServo:
 
     def has(self, register: Register) -> bool:
         return self.model.has(register)
+
+    def register_at(self, address: int) -> RegisterSpec | None:
+        """The control-table item that starts at ``address``, if any."""
+        return self._by_address.get(address)
 
     @property
     def servo_id(self) -> int:
@@ -139,6 +156,23 @@ class SimServo:
             self._apply(spec, value)
         return 0
 
+    def register_write(self, address: int, data: bytes) -> int:
+        """REG_WRITE: check the write and keep it for ACTION; returns the status error code."""
+        err = self.write(address, data, check_only=True)
+        if not err:
+            self.registered = (address, bytes(data))
+            self.set(Register.REGISTERED_INSTRUCTION, 1)
+        return err
+
+    def apply_registered(self) -> int:
+        """ACTION: apply the registered write, if any; returns the status error code."""
+        if self.registered is None:
+            return ERR_RESULT_FAIL
+        address, data = self.registered
+        self.registered = None
+        self.set(Register.REGISTERED_INSTRUCTION, 0)
+        return self.write(address, data)
+
     def _err(self, p2_code: int, p1_bit: int) -> int:
         return p1_bit if self.p1 else p2_code
 
@@ -147,6 +181,8 @@ class SimServo:
         if register is Register.GOAL_POSITION and in_position_mode and \
                 not self.get(Register.MIN_POSITION_LIMIT) <= value <= self.get(Register.MAX_POSITION_LIMIT):
             return ERR_DATA_LIMIT
+        if register is Register.GOAL_POSITION and not self.p1 and abs(value) > EXTENDED_GOAL_LIMIT:
+            return ERR_DATA_RANGE
         if register is Register.GOAL_POSITION and self.p1:
             lo, hi = self.get(Register.CW_ANGLE_LIMIT), self.get(Register.CCW_ANGLE_LIMIT)
             if not lo <= value <= hi:
@@ -157,8 +193,8 @@ class SimServo:
 
     def _apply(self, spec: RegisterSpec, value: int) -> None:
         was_on = self.torque_on
-        if spec.register is Register.TORQUE_ENABLE and value == 1 and self.hardware_error:
-            return  # a latched shutdown keeps torque off until REBOOT
+        if spec.register is Register.TORQUE_ENABLE and value == 1 and self._latched():
+            return  # a latched shutdown keeps torque off until REBOOT (RESET on Protocol 1.0)
         self._store(spec, value)
         if spec.register is Register.TORQUE_ENABLE and value == 1 and not was_on:
             self.motion.velocity = 0.0
@@ -181,23 +217,50 @@ class SimServo:
         return self._direction() * (reported - self._offset())
 
     # ---------------------------------------------------------------------------------------------- motion
+    def _mode(self) -> int:
+        return MODE_POSITION if self.p1 else self.get(Register.OPERATING_MODE)
+
+    def _turn_base(self) -> float:
+        """In position mode the servo sees its shaft within one turn: the actual position of that turn's 0."""
+        if self.p1 or self._mode() != MODE_POSITION:
+            return 0.0
+        tpr = self.model.ticks_per_rev
+        return math.floor(self.motion.position / tpr) * tpr
+
     def advance_to(self, t_s: float) -> None:
-        """Run the motion model up to bus time ``t_s``."""
+        """Run the motion model up to bus time ``t_s`` (closed form: bounded work for any interval)."""
         dt = t_s - self.time_s
         if dt <= 0:
             return
         self.time_s = t_s
-        steps = min(math.ceil(dt / _SUBSTEP_S), 100_000)
-        h = dt / steps
-        for _ in range(steps):
-            self._step(h)
+        m = self.motion
+        if not self.torque_on or self.blocked:
+            m.velocity, self.load_ticks_s2 = 0.0, 0.0
+        elif self._mode() == MODE_VELOCITY:
+            _, a_max = self._speed_limits()
+            m.position, m.velocity, self.load_ticks_s2 = motion.at_velocity(
+                m.position, m.velocity, self._goal_velocity(), a_max, dt)
+        else:
+            lo, hi = self._limits_actual()
+            base = self._turn_base()
+            target = base + min(max(self.actual(self.get(Register.GOAL_POSITION)), lo), hi)
+            if m.position != target or m.velocity != 0.0:
+                v_max, a_max = self._speed_limits()
+                m.position, m.velocity, self.load_ticks_s2 = motion.toward(
+                    m.position, m.velocity, target, v_max, a_max, dt)
         self._sync_present()
+
+    def _goal_velocity(self) -> float:
+        """Goal Velocity (within the Velocity Limit) as actual ticks/s."""
+        limit = self.get(Register.VELOCITY_LIMIT)
+        raw = max(-limit, min(limit, self.get(Register.GOAL_VELOCITY)))
+        return self._direction() * raw * 0.229 / 60.0 * self.model.ticks_per_rev
 
     def _limits_actual(self) -> tuple[float, float]:
         if self.p1:
             return float(self.get(Register.CW_ANGLE_LIMIT)), float(self.get(Register.CCW_ANGLE_LIMIT))
-        if self.get(Register.OPERATING_MODE) == 4:
-            return -1e12, 1e12
+        if self._mode() != MODE_POSITION:
+            return -math.inf, math.inf
         a = self.actual(self.get(Register.MIN_POSITION_LIMIT))
         b = self.actual(self.get(Register.MAX_POSITION_LIMIT))
         return min(a, b), max(a, b)
@@ -218,31 +281,11 @@ class SimServo:
         a = a_raw * 214.577 / 3600.0 * tpr if a_raw else math.inf
         return v, a
 
-    def _step(self, h: float) -> None:
-        m = self.motion
-        if not self.torque_on:
-            m.velocity = 0.0
-            return
-        lo, hi = self._limits_actual()
-        target = min(max(self.actual(self.get(Register.GOAL_POSITION)), lo), hi)
-        v_max, a_max = self._speed_limits()
-        err = target - m.position
-        if abs(err) < 1e-9 and abs(m.velocity) < 1e-9:
-            m.velocity = 0.0
-            return
-        # the speed that still allows stopping at the target, capped by the profile velocity
-        v_stop = math.sqrt(2 * a_max * abs(err)) if math.isfinite(a_max) else math.inf
-        v_des = math.copysign(min(v_max, v_stop, abs(err) / h), err)
-        dv = v_des - m.velocity
-        if math.isfinite(a_max):
-            dv = max(-a_max * h, min(a_max * h, dv))
-        accel = dv / h
-        m.velocity += dv
-        m.position += m.velocity * h
-        if (err > 0 and m.position > target) or (err < 0 and m.position < target):
-            m.position, m.velocity = target, 0.0
-        m.position = min(max(m.position, lo), hi)
-        self.load_ticks_s2 = accel
+    def block(self) -> None:
+        """Jam the shaft (a fault): from now on it stays where it is, whatever the goal."""
+        self.blocked = True
+        self.motion.velocity = 0.0
+        self._sync_present()
 
     def move_by_hand(self, delta_ticks: float) -> None:
         """Turn the shaft from outside. Ignored while torque holds it."""
@@ -258,28 +301,45 @@ class SimServo:
             self.set(Register.PRESENT_SPEED, speed | (0x400 if m.velocity < 0 else 0))
             self.set(Register.MOVING, int(abs(m.velocity) > 1e-6))
             return
-        self.set(Register.PRESENT_POSITION, round(self.reported(m.position)))
+        self.set(Register.PRESENT_POSITION, round(self.reported(m.position - self._turn_base())))
         vel_raw = self._direction() * m.velocity / (0.229 / 60.0 * self.model.ticks_per_rev)
         self.set(Register.PRESENT_VELOCITY, round(vel_raw))
-        goal_gap = abs(self.actual(self.get(Register.GOAL_POSITION)) - m.position)
+        goal_gap = abs(self.actual(self.get(Register.GOAL_POSITION)) - (m.position - self._turn_base()))
         moving = self.torque_on and (abs(vel_raw) > self.get(Register.MOVING_THRESHOLD) or goal_gap > 0.5)
         self.set(Register.MOVING, int(moving))
         if self.has(Register.PRESENT_CURRENT):
             # a plausible current: holding plus a term from the acceleration (raw units of the model)
             cur = 0 if not self.torque_on else round(20 + 0.002 * self.load_ticks_s2)
+            if self.torque_on and self.blocked and goal_gap > 0.5:  # pushing against whatever jams it
+                limit = self.get(Register.CURRENT_LIMIT) if self.has(Register.CURRENT_LIMIT) else 1000
+                cur = round(math.copysign(limit, self.actual(self.get(Register.GOAL_POSITION)) - m.position))
             self.set(Register.PRESENT_CURRENT, max(-32768, min(32767, cur)))
         self.set(Register.REALTIME_TICK, int(self.time_s * 1000) % 32768)
 
     # ---------------------------------------------------------------------------------------------- faults
     def trip(self, condition: int = HW_OVERLOAD) -> None:
-        """Latch a hardware error (default overload): torque drops until REBOOT, as the e-manual says."""
+        """A hardware condition (default overload; the Hardware Error Status bits, which Protocol 1.0's alarm
+        bits share for voltage, overheating and overload). Where the Shutdown register selects it, it latches
+        and torque drops until REBOOT (RESET on 1.0), as the e-manual says; otherwise the servo carries on."""
+        shutdown = self.get(Register.SHUTDOWN) if self.has(Register.SHUTDOWN) else 0xFF
         if self.p1:
-            self.set(Register.TORQUE_ENABLE, 0)
-            self._p1_alarm = condition
+            self._p1_alarm |= condition  # the alarm bits go out in every status, tripped or not
+            if condition & shutdown:
+                self.set(Register.TORQUE_ENABLE, 0)
+                self.motion.velocity = 0.0
+            return
+        if not condition & shutdown:
             return
         self.set(Register.HARDWARE_ERROR_STATUS, self.hardware_error | condition)
         self.set(Register.TORQUE_ENABLE, 0)
         self.motion.velocity = 0.0
+
+    def _latched(self) -> bool:
+        """A shutdown is latched: torque stays off."""
+        if self.p1:
+            shutdown = self.get(Register.SHUTDOWN) if self.has(Register.SHUTDOWN) else 0xFF
+            return bool(self._p1_alarm & shutdown)
+        return bool(self.hardware_error)
 
     def reboot(self) -> None:
         """REBOOT: RAM to defaults (torque off, latched errors cleared); EEPROM kept."""

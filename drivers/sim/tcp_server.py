@@ -1,0 +1,76 @@
+"""Serve a :class:`SimBus` on a TCP socket: ``socket://HOST:PORT`` in pyserial (and so in
+:class:`drivers.port.URLPortHandler` and ``robokin --port``). Unlike a pty, a socket has no output queue a
+client can discard: whatever the client wrote reaches the servos even when it flushes its port right after
+(see BENCHMARKS.md, pty loss). One client at a time; servo state survives reconnects. The host's baud rate
+cannot travel over a socket, so the servos hear the configured one."""
+
+from __future__ import annotations
+
+import contextlib
+import select
+import socket
+import threading
+import urllib.parse
+
+from drivers.sim.bus import SimBus
+
+
+def parse_listen(url: str) -> tuple[str, int]:
+    """``tcp://HOST:PORT`` → (host, port); ValueError naming the expected form otherwise."""
+    parts = urllib.parse.urlsplit(url)
+    if parts.scheme != "tcp" or not parts.hostname or parts.port is None:
+        raise ValueError(f"expected tcp://HOST:PORT (e.g. tcp://127.0.0.1:7700), got {url!r}")
+    return parts.hostname, parts.port
+
+
+class TcpServer:
+    """Listen on ``host:port`` (port 0: any free one, see :attr:`port`); :meth:`serve_forever` until :meth:`stop`."""
+
+    def __init__(self, bus: SimBus, host: str, port: int, baudrate: int = 1_000_000) -> None:
+        self.bus = bus
+        self.baudrate = baudrate
+        self._stop = threading.Event()
+        self._sock = socket.create_server((host, port))
+        self.host, self.port = self._sock.getsockname()[:2]
+
+    @property
+    def url(self) -> str:
+        """The pyserial URL a client opens."""
+        return f"socket://{self.host}:{self.port}"
+
+    def serve_forever(self) -> None:
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self._sock], [], [], 0.05)
+            if not ready:
+                continue
+            try:
+                conn, _ = self._sock.accept()
+            except OSError:
+                continue
+            with conn:
+                conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                self._serve(conn)
+
+    def _serve(self, conn: socket.socket) -> None:
+        while not self._stop.is_set():
+            ready, _, _ = select.select([conn], [], [], 0.05)
+            if not ready:
+                continue
+            try:
+                data = conn.recv(4096)
+            except OSError:
+                return
+            if not data:
+                return  # the client closed its port
+            for _t, chunk in self.bus.feed(data, self.baudrate):
+                try:
+                    conn.sendall(chunk)
+                except OSError:
+                    return
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self._sock.close()
