@@ -1,9 +1,11 @@
 """Joint value (rad, or m for a prismatic joint) ↔ servo ticks, for one joint.
 
 ``ticks = zero_tick + direction · value · ticks_per_unit`` with ``ticks_per_unit`` = ticks per servo turn ×
-gear ratio / 2π (revolute) or / travel per servo turn (prismatic). The zero tick defaults to the model's
-centre (2048 for 4096-tick servos, 512 for AX), so an uncalibrated joint at 0 sits at the centre tick and
-positive values mean increasing ticks. Values are clamped to the joint limits before they become ticks.
+gear ratio / 2π (revolute), or ticks per servo turn / travel per servo turn (prismatic: the travel is
+already per servo turn, so the gear ratio between them is in it and is not applied again). The zero tick
+defaults to the model's centre (2048 for 4096-tick servos, 512 for AX), so an uncalibrated joint at 0 sits at
+the centre tick and positive values mean increasing ticks. Values are clamped to the joint limits before they
+become ticks.
 """
 
 from __future__ import annotations
@@ -52,8 +54,9 @@ class JointMapping:
     @property
     def ticks_per_unit(self) -> float:
         """Ticks per rad (revolute) or per m (prismatic)."""
-        per_turn = self.model.ticks_per_rev * self.gear_ratio
-        return per_turn / self.travel_per_rev_m if self.prismatic else per_turn / (2 * math.pi)
+        if self.travel_per_rev_m is not None:
+            return self.model.ticks_per_rev / self.travel_per_rev_m
+        return self.model.ticks_per_rev * self.gear_ratio / (2 * math.pi)
 
     def clamp(self, value: float) -> float:
         return min(max(float(value), self.lower), self.upper)

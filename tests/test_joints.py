@@ -36,6 +36,14 @@ def test_prismatic_and_extended_mode():
     assert not JointMapping(1, XM, -1.0, 1.0).needs_extended_mode
 
 
+def test_prismatic_travel_is_per_servo_turn_so_the_gear_ratio_is_not_counted_again():
+    """travel_per_rev is the joint's travel per SERVO turn: one servo turn (4096 ticks) is that travel,
+    whatever gearing sits between (it is already in the figure)."""
+    for gear in (1.0, 2.0, 7.5):
+        j = JointMapping(3, XM, 0.0, 0.21, zero_tick=0, gear_ratio=gear, travel_per_rev_m=0.008)
+        assert j.to_ticks(0.008) == 4096 and j.from_ticks(4096 * 3) == pytest.approx(0.024)
+
+
 def test_bad_mappings_refused():
     with pytest.raises(DriverError, match="direction"):
         JointMapping(1, XM, -1, 1, direction=2)
