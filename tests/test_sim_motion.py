@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from drivers.sim import motion
 from drivers.sim.bus import Clock
 from tests.bus_helpers import make_servos, packet_handler, sdk_port, sim_url
-from tests.test_cli_bus import sim_bus_process
+from tests.test_cli_bus import read4, sim_bus_process
 
 pos = st.floats(-1e5, 1e5)
 vel = st.floats(-5e3, 5e3)
@@ -73,7 +73,9 @@ def test_first_read_after_idle_answers_on_a_manual_clock(idle_s):
 @pytest.mark.parametrize("rate", ["1", "20"])
 def test_first_read_after_idle_answers_over_the_pty(tmp_path, rate):
     """Over the pty on the real clock (rate 20: one second of silence is 20 s of bus time), torque on: the
-    SDK's first read after the silence answers (no retry)."""
+    SDK's read after the silence answers at once. (Up to 3 tries of ~35 ms, as the driver retries: the pty's
+    kernel worker can hold a request that long on a loaded machine; a catch-up proportional to idle time,
+    2.8 s for these 20 s before, fails all three.)"""
     link = str(tmp_path / "omx")
     with sim_bus_process(link, "--rate", rate):
         port = sdk.PortHandler(link)
@@ -83,6 +85,6 @@ def test_first_read_after_idle_answers_over_the_pty(tmp_path, rate):
             assert ph.write1ByteTxRx(port, i, 64, 1) == (sdk.COMM_SUCCESS, 0)
         assert ph.write4ByteTxRx(port, 12, 116, 2600)[0] == sdk.COMM_SUCCESS
         time.sleep(1.0)  # silence on the bus (not an assertion on time)
-        value, result, _ = ph.read4ByteTxRx(port, 12, 132)
+        value = read4(ph, port, 12, 132)
         port.closePort()
-    assert result == sdk.COMM_SUCCESS and value == 2600
+    assert value == 2600

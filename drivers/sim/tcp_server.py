@@ -49,6 +49,7 @@ class TcpServer:
                 continue
             with conn:
                 conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                _quickack(conn)
                 self._serve(conn)
 
     def _serve(self, conn: socket.socket) -> None:
@@ -62,6 +63,7 @@ class TcpServer:
                 return
             if not data:
                 return  # the client closed its port
+            _quickack(conn)
             for _t, chunk in self.bus.feed(data, self.baudrate):
                 try:
                     conn.sendall(chunk)
@@ -74,3 +76,13 @@ class TcpServer:
     def close(self) -> None:
         with contextlib.suppress(OSError):
             self._sock.close()
+
+
+def _quickack(conn: socket.socket) -> None:
+    """Acknowledge at once (Linux): a client that does not set TCP_NODELAY (pyserial's socket:// does not)
+    holds a small packet until its previous one is acknowledged, and a delayed ACK (up to 40 ms) would push
+    it past the SDK's ~35 ms status timeout."""
+    quickack = getattr(socket, "TCP_QUICKACK", None)
+    if quickack is not None:
+        with contextlib.suppress(OSError):
+            conn.setsockopt(socket.IPPROTO_TCP, quickack, 1)
