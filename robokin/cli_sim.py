@@ -131,7 +131,7 @@ def cmd_sim_hand(args: argparse.Namespace) -> int:
                                                   for j, v in zip(joints, result.q_cfg)))
     if held:
         names = ", ".join(f"{j['name']} (servo {j['servo_id']})" for j in held)
-        print(f"held by torque: {names} did not move; turn torque off first (robokin torque CONFIG off)",
+        print(f"held by torque: {names} did not move; turn torque off first (robokin torque off CONFIG)",
               file=sys.stderr)
         return 1
     return 0

@@ -10,6 +10,7 @@ import sys
 import time
 
 import dynamixel_sdk as sdk
+import serial
 
 from drivers.port import URLPortHandler
 from tests.conftest import ROOT
@@ -31,7 +32,7 @@ def open_url(url: str) -> URLPortHandler:
         try:
             if port.openPort():
                 return port
-        except Exception:  # noqa: BLE001 - pyserial raises SerialException until the socket listens
+        except serial.SerialException:  # until the socket listens
             pass
         time.sleep(0.05)
     raise AssertionError(f"cannot open {url}")

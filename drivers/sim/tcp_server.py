@@ -10,6 +10,7 @@ import contextlib
 import select
 import socket
 import threading
+import time
 import urllib.parse
 
 from drivers.sim.bus import SimBus
@@ -64,7 +65,10 @@ class TcpServer:
             if not data:
                 return  # the client closed its port
             _quickack(conn)
-            for _t, chunk in self.bus.feed(data, self.baudrate):
+            for t, chunk in self.bus.feed(data, self.baudrate):
+                wait = t - self.bus.clock.now()
+                if self.bus.wire_timing and wait > 0:
+                    time.sleep(wait)
                 try:
                     conn.sendall(chunk)
                 except OSError:
