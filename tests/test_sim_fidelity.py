@@ -116,3 +116,13 @@ def test_a_blocked_joint_stops_following_its_goal():
         pushing, holding = ph.read2ByteTxRx(port, 1, 126)[0], ph.read2ByteTxRx(port, 2, 126)[0]
         assert 0 < 10 * holding < pushing                               # Present Current: it pushes
         assert ph.read1ByteTxRx(port, 1, 122)[0] == 1                   # still "moving": it never arrives
+
+
+def test_fault_syntax_host_side_and_old():
+    from robokin.simulated import parse_faults
+
+    f = parse_faults("lost=0.01,block=12@3,overload=13@2.5,silent=14+15,drop=0.1,seed=7")
+    assert (f.lost, f.block, f.overload, f.silent, f.drop, f.seed) == (0.01, {12: 3.0}, {13: 2.5}, {14, 15}, 0.1, 7)
+    for bad, needle in (("block=12@x", "block=ID@SECONDS"), ("lost=2", "lost=0..1"), ("jam=1", "choose from")):
+        with pytest.raises(ValueError, match=needle):
+            parse_faults(bad)
