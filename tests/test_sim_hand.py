@@ -14,6 +14,7 @@ import pytest
 
 from drivers.control_table import Register
 from drivers.sim.bus import Clock
+from robokin.cli import run
 from robokin.config import load_arm_spec
 from robokin.sim_hand import Hand, HandError, HandServer
 from robokin.simulated import Shafts, sim_bus_for
@@ -61,19 +62,28 @@ def test_pose_turns_the_shafts_and_a_servo_with_torque_resists(tmp_path):
         port.closePort()
 
 
+@pytest.fixture(scope="module")
+def hand_socket(tmp_path_factory):
+    """An in-process hand on a simulated OpenManipulator-X (manual clock)."""
+    spec = load_arm_spec(OMX)
+    path = str(tmp_path_factory.mktemp("hand") / "hand")
+    with HandServer(sim_bus_for(spec, clock=Clock(None)), Shafts(spec), path):
+        yield path
+
+
 @pytest.mark.parametrize(("argv", "code", "needle"), [
     (["pose", "1", "2"], 2, "pose needs 4 joint values"),
     (["pose", "1", "x", "3", "4"], 2, "joint shoulder: expected a number"),
     (["pose", "1", "nan", "3", "4"], 2, "joint shoulder: expected a finite number"),
+    (["pose", "1", "1e12", "3", "4"], 2, "beyond what a servo can count"),
     (["sweep", "5"], 2, "takes no joint values"),
     (["sweep", "--duration", "-1"], 2, "--duration must be in"),
 ])
-def test_bad_input_is_one_line_exit_2(tmp_path, argv, code, needle):
-    link, hand = str(tmp_path / "omx"), str(tmp_path / "hand")
-    with sim_bus_process(link, "--hand", hand):
-        got = sim_hand(hand, *argv)
-    assert got.returncode == code and needle in got.stderr
-    assert len(got.stderr.strip().splitlines()) == 1 and "Traceback" not in got.stderr
+def test_bad_input_is_one_line_exit_2(hand_socket, capsys, argv, code, needle):
+    got = run(["sim-hand", hand_socket, *argv])
+    _, err = capsys.readouterr()
+    assert got == code and needle in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
 
 def test_no_hand_socket():
