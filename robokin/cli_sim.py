@@ -9,6 +9,7 @@ import json
 import signal
 import sys
 import threading
+from collections.abc import Callable
 from typing import Any
 
 from robokin.cli_bus import BusCliError
@@ -17,60 +18,66 @@ from robokin.cli_bus import BusCliError
 # ---------------------------------------------------------------------------------------------- sim-bus
 def cmd_sim_bus(args: argparse.Namespace) -> int:
     from drivers.sim.bus import Clock
-    from drivers.sim.pty_server import PtyServer, raise_priority
-    from drivers.sim.tcp_server import TcpServer, parse_listen
-    from drivers.sim.trace import JsonLinesSink
+    from drivers.sim.pty_server import raise_priority
     from robokin.config import load_arm_spec
-    from robokin.sim_hand import HandServer
-    from robokin.simulated import Shafts, bus_settings, load_mounting, parse_faults, sim_bus_for
+    from robokin.simulated import bus_settings, load_mounting, parse_faults, sim_bus_for
 
     if not args.link and not args.listen:
         raise BusCliError("sim-bus needs --link PATH (a pty) or --listen tcp://HOST:PORT (or both)", 2)
     spec = load_arm_spec(args.config)
-    try:
-        faults = parse_faults(args.faults)
-    except ValueError as exc:
-        raise BusCliError(f"--faults: {exc}", 2) from None
+    faults = _opened("--faults", lambda: parse_faults(args.faults))
     if not args.rate > 0:
         raise BusCliError(f"--rate must be > 0, got {args.rate}", 2)
     mounting = load_mounting(args.mounting, spec) if args.mounting else None
     bus = sim_bus_for(spec, faults=faults, clock=Clock(args.rate), wire_timing=args.wire_timing, mounting=mounting)
     baudrate, protocol = bus_settings(spec)
     with contextlib.ExitStack() as stack:
-        servers: list[Any] = []
-        where = []
-        if args.trace:
-            try:
-                stream = stack.enter_context(open(args.trace, "w", encoding="utf-8"))
-            except OSError as exc:
-                raise BusCliError(f"--trace {args.trace}: {exc.strerror}", 2) from None
-            bus.add_trace_sink(JsonLinesSink(stream))
-            where.append(f"trace {args.trace}")
-        if args.listen:
-            try:
-                tcp = TcpServer(bus, *parse_listen(args.listen), baudrate=baudrate)
-            except (ValueError, OSError) as exc:
-                raise BusCliError(f"--listen: {exc}", 2) from None
-            stack.callback(tcp.close)
-            servers.append(tcp)
-            where.insert(0, f"on {tcp.url}")
-        if args.link:
-            try:
-                pty = PtyServer(bus, args.link, default_baudrate=baudrate)
-            except OSError as exc:
-                raise BusCliError(f"--link {args.link}: {exc}", 2) from None
-            stack.callback(pty.close)
-            servers.append(pty)
-            where.insert(0, f"on {pty.link} -> {pty.slave_name}")
-        if args.hand:
-            try:
-                hand = HandServer(bus, Shafts(spec, mounting), args.hand)
-            except OSError as exc:
-                raise BusCliError(f"--hand {args.hand}: {exc}", 2) from None
-            stack.callback(hand.close)
-            hand.start()
-            where.append(f"hand {hand.path}")
+        servers, where = _attach(args, bus, spec, mounting, baudrate, stack)
         return _serve(spec.name, bus, servers, where, baudrate, protocol, raise_priority())
+
+
+def _opened(label: str, make: Callable[[], Any]) -> Any:
+    """``make()``, its OSError / ValueError as a one-line bad-input error naming ``label``."""
+    try:
+        return make()
+    except OSError as exc:
+        raise BusCliError(f"{label}: {exc.strerror or exc}", 2) from None
+    except ValueError as exc:
+        raise BusCliError(f"{label}: {exc}", 2) from None
+
+
+def _attach(args: argparse.Namespace, bus: Any, spec: Any, mounting: Any, baudrate: int,
+            stack: contextlib.ExitStack) -> tuple[list[Any], list[str]]:
+    """The trace, servers and hand the arguments ask for, closed by ``stack``: (servers, what is where)."""
+    from drivers.sim.pty_server import PtyServer
+    from drivers.sim.tcp_server import TcpServer, parse_listen
+    from drivers.sim.trace import JsonLinesSink
+    from robokin.sim_hand import HandServer
+    from robokin.simulated import Shafts
+
+    servers: list[Any] = []
+    where: list[str] = []
+    if args.link:
+        pty = _opened(f"--link {args.link}", lambda: PtyServer(bus, args.link, default_baudrate=baudrate))
+        stack.callback(pty.close)
+        servers.append(pty)
+        where.append(f"on {pty.link} -> {pty.slave_name}")
+    if args.listen:
+        tcp = _opened("--listen", lambda: TcpServer(bus, *parse_listen(args.listen), baudrate=baudrate))
+        stack.callback(tcp.close)
+        servers.append(tcp)
+        where.append(f"on {tcp.url}")
+    if args.trace:
+        stream = stack.enter_context(_opened(f"--trace {args.trace}",
+                                             lambda: open(args.trace, "w", encoding="utf-8")))  # noqa: SIM115
+        bus.add_trace_sink(JsonLinesSink(stream))
+        where.append(f"trace {args.trace}")
+    if args.hand:
+        hand = _opened(f"--hand {args.hand}", lambda: HandServer(bus, Shafts(spec, mounting), args.hand))
+        stack.callback(hand.close)
+        hand.start()
+        where.append(f"hand {hand.path}")
+    return servers, where
 
 
 def _serve(name: str, bus: Any, servers: list[Any], where: list[str], baudrate: int, protocol: int,
