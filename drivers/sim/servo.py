@@ -86,18 +86,21 @@ class SimServo:
         mask = (1 << (8 * spec.size)) - 1
         self.mem[spec.address:spec.address + spec.size] = (int(value) & mask).to_bytes(spec.size, "little")
 
+    def _spec(self, register: Register) -> RegisterSpec:
+        spec = self.model.registers.get(register)  # type: ignore[call-overload]
+        return spec if spec is not None else self.model.reg(register)  # (names, and the error listing them)
+
     def get(self, register: Register) -> int:
         """The value of a register (signed where the item is)."""
-        spec = self.model.reg(register)
-        raw = bytes(self.mem[spec.address:spec.address + spec.size])
-        return int.from_bytes(raw, "little", signed=spec.signed)
+        spec = self._spec(register)
+        return int.from_bytes(self.mem[spec.address:spec.address + spec.size], "little", signed=spec.signed)
 
     def set(self, register: Register, value: int) -> None:
         """Store a value without any checks (the servo's own updates, and tests arranging a state)."""
-        self._store(self.model.reg(register), value)
+        self._store(self._spec(register), value)
 
     def has(self, register: Register) -> bool:
-        return self.model.has(register)
+        return register in self.model.registers or self.model.has(register)
 
     def register_at(self, address: int) -> RegisterSpec | None:
         """The control-table item that starts at ``address``, if any."""
@@ -301,18 +304,20 @@ class SimServo:
             self.set(Register.PRESENT_SPEED, speed | (0x400 if m.velocity < 0 else 0))
             self.set(Register.MOVING, int(abs(m.velocity) > 1e-6))
             return
-        self.set(Register.PRESENT_POSITION, round(self.reported(m.position - self._turn_base())))
+        seen = m.position - self._turn_base()  # the shaft as the servo sees it (within one turn in mode 3)
+        self.set(Register.PRESENT_POSITION, round(self.reported(seen)))
         vel_raw = self._direction() * m.velocity / (0.229 / 60.0 * self.model.ticks_per_rev)
         self.set(Register.PRESENT_VELOCITY, round(vel_raw))
-        goal_gap = abs(self.actual(self.get(Register.GOAL_POSITION)) - (m.position - self._turn_base()))
-        moving = self.torque_on and (abs(vel_raw) > self.get(Register.MOVING_THRESHOLD) or goal_gap > 0.5)
+        torque = self.torque_on
+        goal_error = self.actual(self.get(Register.GOAL_POSITION)) - seen
+        moving = torque and (abs(vel_raw) > self.get(Register.MOVING_THRESHOLD) or abs(goal_error) > 0.5)
         self.set(Register.MOVING, int(moving))
         if self.has(Register.PRESENT_CURRENT):
             # a plausible current: holding plus a term from the acceleration (raw units of the model)
-            cur = 0 if not self.torque_on else round(20 + 0.002 * self.load_ticks_s2)
-            if self.torque_on and self.blocked and goal_gap > 0.5:  # pushing against whatever jams it
+            cur = 0 if not torque else round(20 + 0.002 * self.load_ticks_s2)
+            if torque and self.blocked and abs(goal_error) > 0.5:  # pushing against whatever jams it
                 limit = self.get(Register.CURRENT_LIMIT) if self.has(Register.CURRENT_LIMIT) else 1000
-                cur = round(math.copysign(limit, self.actual(self.get(Register.GOAL_POSITION)) - m.position))
+                cur = round(math.copysign(limit, goal_error))
             self.set(Register.PRESENT_CURRENT, max(-32768, min(32767, cur)))
         self.set(Register.REALTIME_TICK, int(self.time_s * 1000) % 32768)
 
