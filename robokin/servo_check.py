@@ -83,8 +83,8 @@ def _velocity_limit_si(bus: DynamixelBus, m: JointMapping) -> float | None:
     """The servo's Velocity Limit as a joint velocity (rad/s, or m/s for a prismatic joint)."""
     if not m.model.has(Register.VELOCITY_LIMIT):
         return None
-    v = bus.read_si(m.servo_id, Register.VELOCITY_LIMIT) / m.gear_ratio
-    return v * m.travel_per_rev_m / (2 * math.pi) if m.prismatic else v
+    v = bus.read_si(m.servo_id, Register.VELOCITY_LIMIT)  # rad/s of the servo; travel is per servo turn
+    return v * m.travel_per_rev_m / (2 * math.pi) if m.prismatic else v / m.gear_ratio
 
 
 def _state(bus: DynamixelBus, m: JointMapping) -> ServoState:

@@ -110,10 +110,13 @@ class _Fault:
     hold_ticks: int | None = None
 
 
-def joint_mappings(spec: ArmSpec) -> list[JointMapping]:
-    """Every joint's value ↔ servo tick mapping, from the config (every joint needs a servo)."""
+def joint_mappings(spec: ArmSpec, *, every_joint: bool = True) -> list[JointMapping]:
+    """The joint value ↔ servo tick mapping of every joint, from the config; a joint without a servo is an
+    error (moving needs them all), or skipped with ``every_joint=False``."""
     out = []
     for i, j in enumerate(spec.joints):
+        if j.servo is None and not every_joint:
+            continue
         if j.servo is None:
             raise ConfigError("every joint needs a servo to move the arm", path=spec.path, key=f"joints[{i}].servo")
         try:
@@ -136,9 +139,9 @@ def joint_limits(spec: ArmSpec, mappings: list[JointMapping]) -> tuple[np.ndarra
     v, a = [], []
     for j, m in zip(spec.joints, mappings):
         vl = m.model.registers.get(Register.VELOCITY_LIMIT)
-        servo_v = (vl.default * vl.unit_si if vl else 5.0) / m.gear_ratio  # rad/s of the joint
-        if m.prismatic:
-            servo_v *= m.travel_per_rev_m / (2 * math.pi)
+        servo_v = vl.default * vl.unit_si if vl else 5.0  # rad/s of the servo
+        # a prismatic joint's travel is per servo turn; a revolute joint turns gear_ratio times slower
+        servo_v = servo_v * m.travel_per_rev_m / (2 * math.pi) if m.prismatic else servo_v / m.gear_ratio
         v.append(j.max_velocity or DEFAULT_VELOCITY_FRACTION * servo_v)
         a_default = DEFAULT_MAX_ACCEL_RAD_S2 if j.is_revolute else DEFAULT_MAX_ACCEL_RAD_S2 / 10
         a.append(j.max_acceleration or a_default)

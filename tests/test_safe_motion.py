@@ -14,7 +14,7 @@ from drivers.control_table import Register
 from robokin.servo_check import ServoSetupError
 from robokin.session import MotionError, MoveInterruptedError, TorqueRefusedError, connect
 from tests.bus_helpers import packet_handler, sdk_port
-from tests.motion_checks import goal_stream, rounding_allowance, windowed
+from tests.motion_checks import TICK_RAD, goal_stream, rounding_allowance, windowed
 
 ARM = """
 name: two_link
@@ -119,9 +119,7 @@ def test_ctrl_c_near_peak_velocity_decelerates_at_the_limits_then_holds(arm_cfg)
         with pytest.raises(MoveInterruptedError, match="decelerated and holds"):
             session.move_to(target(session, 25, -50), progress=stop_at_peak)
         t, q = assert_within_limits(session)
-        k = int(np.searchsorted(t, t[-1] - 0.1))
-        v_end = np.abs(q[-1] - q[k]) / (t[-1] - t[k])
-        assert np.all(v_end < 0.25 * session.v_max)  # it was coming to rest when the stream ended
+        assert np.all(np.abs(q[-1] - q[-2]) <= 1.5 * TICK_RAD)  # at rest when the stream ended
         peak = np.abs(np.diff(q, axis=0) / np.diff(t)[:, None]).max(axis=0)
         assert np.any(peak > 0.5 * session.v_max)  # it was stopped while moving fast
         held = [sdk_read(session, i, Register.GOAL_POSITION) for i in (1, 2)]

@@ -22,7 +22,7 @@ from drivers.sim.pty_server import PtyServer
 from robokin.session import joint_limits, joint_mappings
 from robokin.simulated import sim_bus_for
 from tests.conftest import CONFIGS, ROOT
-from tests.motion_checks import goal_stream, rounding_allowance, windowed
+from tests.motion_checks import TICK_RAD, goal_stream, rounding_allowance, windowed
 
 OMX = CONFIGS / "openmanipulator_x.yaml"
 GUARD_S = 60.0
@@ -105,9 +105,7 @@ def test_ctrl_c_near_peak_velocity_decelerates_inside_the_limits_and_holds(tmp_p
         assert proc.returncode == 130, err
         assert "decelerated and holds" in err and "Traceback" not in err and len(problem_lines(err)) == 1
         t, q = assert_stream_within_limits(sim)
-        k = int(np.searchsorted(t, t[-1] - 0.1))
-        v_max, _ = limits()
-        assert np.all(np.abs(q[-1] - q[k]) / (t[-1] - t[k]) < 0.25 * v_max)  # coming to rest at the end
+        assert np.all(np.abs(q[-1] - q[-2]) <= 1.5 * TICK_RAD)  # at rest when the stream ended
         assert all(s.get(Register.TORQUE_ENABLE) == 1 for s in sim.servos)
         m = mappings()
         assert [s.get(Register.GOAL_POSITION) for s in sim.servos] == [mi.to_ticks(v) for mi, v in zip(m, q[-1])]
