@@ -1,0 +1,134 @@
+"""The arm as a skeleton of straight bones between its DH frame origins, for drawing and skinning (SI units).
+
+A bone is the segment from one frame origin to the next (base, DH frames 1..n, tool); segments that stay
+shorter than a micrometre over the joint range (coincident frames, a spherical wrist) are no bones. Each
+bone is carried by the frame it is rigid in (the later frame in standard DH, the earlier one in modified DH;
+found by sampling, so either convention works) and has its own orthonormal frame: x along the bone,
+y and z across it. The y axes are chosen at the rest pose by parallel transport down the chain, so at
+rest consecutive bone frames differ by a pure bend (no twist about the bone).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robokin.arm import Arm
+
+_EPS_M = 1e-6
+
+
+@dataclass(frozen=True)
+class Bone:
+    """One bone: the segment ``frames[segment-1] → frames[segment]`` of :meth:`Arm.frames`.
+
+    ``carrier`` indexes the frame whose rotation carries the bone; ``dir_local`` and ``ref_local`` are the
+    bone's direction and its y reference in that frame (unit vectors); ``length_m`` its length at rest
+    (or, for a prismatic bone of zero length at rest, its longest length in the joint range).
+    """
+
+    name: str
+    segment: int
+    carrier: int
+    dir_local: np.ndarray
+    ref_local: np.ndarray
+    length_m: float
+
+
+@dataclass(frozen=True)
+class BonePose:
+    """Every bone in the world at one pose: start points (B, 3) m, rotations (B, 3, 3) whose columns are
+    the bone's x (along it), y, z, and lengths (B,) m."""
+
+    origin_m: np.ndarray
+    R: np.ndarray
+    length_m: np.ndarray
+
+    def end_m(self) -> np.ndarray:
+        """End points (B, 3) m."""
+        return self.origin_m + self.R[:, :, 0] * self.length_m[:, None]
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _perpendicular(x: np.ndarray, candidates: list[np.ndarray]) -> np.ndarray:
+    """The first candidate with a usable component perpendicular to ``x``, made unit and perpendicular."""
+    for c in candidates:
+        r = c - np.dot(c, x) * x
+        if np.linalg.norm(r) > 1e-6:
+            return _unit(r)
+    return _unit(np.cross(x, [1.0, 0.0, 0.0]) if abs(x[0]) < 0.9 else np.cross(x, [0.0, 1.0, 0.0]))
+
+
+def _transport(v: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``v`` turned by the smallest rotation that takes unit vector ``a`` to unit vector ``b``."""
+    axis = np.cross(a, b)
+    s, c = np.linalg.norm(axis), float(np.dot(a, b))
+    if s < 1e-12:
+        return v if c > 0 else v - 2 * np.dot(v, a) * a
+    k = axis / s
+    return v * c + np.cross(k, v) * s + k * np.dot(k, v) * (1 - c)
+
+
+class Skeleton:
+    """The bones of ``arm``, bound at the rest pose ``q_rest`` (default: :meth:`Arm.home_q`)."""
+
+    def __init__(self, arm: Arm, q_rest: np.ndarray | None = None, *, samples: int = 8, seed: int = 0) -> None:
+        self.arm = arm
+        self.q_rest = arm.home_q() if q_rest is None else arm.check_q(q_rest, within_limits=True, what="q_rest")
+        rng = np.random.default_rng(seed)
+        Q = np.vstack([self.q_rest, arm.lower, arm.upper, rng.uniform(arm.lower, arm.upper, size=(samples, arm.dof))])
+        F = arm.frames(Q)                                            # (S, n+2, 4, 4)
+        names = arm.frame_names()
+        bones: list[Bone] = []
+        prev_dir = prev_ref = None
+        for k in range(1, F.shape[1]):
+            seg = F[:, k, :3, 3] - F[:, k - 1, :3, 3]
+            lengths = np.linalg.norm(seg, axis=1)
+            if lengths.max() < _EPS_M:
+                continue
+            carrier = self._carrier(F, seg, lengths, k)
+            i_nom = 0 if lengths[0] >= _EPS_M else int(np.argmax(lengths))
+            R_c_rest = F[0, carrier, :3, :3]
+            d_world = _unit(R_c_rest @ (F[i_nom, carrier, :3, :3].T @ seg[i_nom]))
+            if prev_dir is None:
+                y = _perpendicular(d_world, [R_c_rest[:, 2], R_c_rest[:, 1], R_c_rest[:, 0]])
+            else:
+                y = _perpendicular(d_world, [_transport(prev_ref, prev_dir, d_world), R_c_rest[:, 2]])
+            bones.append(Bone(name=names[k], segment=k, carrier=carrier, dir_local=R_c_rest.T @ d_world,
+                              ref_local=R_c_rest.T @ y, length_m=float(lengths[i_nom])))
+            prev_dir, prev_ref = d_world, y
+        if not bones:
+            raise ValueError(f"{arm.name}: every frame origin coincides; there are no bones to draw or skin")
+        self.bones: tuple[Bone, ...] = tuple(bones)
+
+    @staticmethod
+    def _carrier(F: np.ndarray, seg: np.ndarray, lengths: np.ndarray, k: int) -> int:
+        """The frame (k, else k-1) in which the segment's direction stays fixed over the samples."""
+        ok = lengths >= _EPS_M
+        for c in (k, k - 1):
+            local = np.einsum("sji,sj->si", F[ok, c, :3, :3], seg[ok]) / lengths[ok, None]
+            if np.ptp(local, axis=0).max() < 1e-7:
+                return c
+        return k
+
+    def pose(self, q: np.ndarray | list[float]) -> BonePose:
+        """Every bone in the world at joint values ``q`` (rad / m)."""
+        F = self.arm.frames(q)
+        nb = len(self.bones)
+        origin = np.empty((nb, 3))
+        R = np.empty((nb, 3, 3))
+        length = np.empty(nb)
+        for b, bone in enumerate(self.bones):
+            start = F[bone.segment - 1, :3, 3]
+            seg = F[bone.segment, :3, 3] - start
+            L = float(np.linalg.norm(seg))
+            R_c = F[bone.carrier, :3, :3]
+            x = seg / L if L >= _EPS_M else R_c @ bone.dir_local
+            y = _perpendicular(x, [R_c @ bone.ref_local, R_c[:, 2], R_c[:, 1]])
+            origin[b], length[b] = start, L
+            R[b] = np.column_stack([x, y, np.cross(x, y)])
+        return BonePose(origin_m=origin, R=R, length_m=length)
