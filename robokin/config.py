@@ -18,18 +18,20 @@ import numpy as np
 import yaml
 
 from robokin.errors import ConfigError
-from robokin.spec import ArmSpec, BusSpec, Convention, JointSpec, JointType, ServoSpec
+from robokin.spec import ArmSpec, BusSpec, Convention, JointSpec, JointType, ServoSpec, SkinSpec
 from robokin.transforms import pose_from_xyz_rpy
 from robokin.units import AngleUnit, LengthUnit
 from robokin.yaml_lines import LineDict, LineList, load_with_lines
 
-TOP_KEYS = ("name", "description", "source", "units", "convention", "base", "tool", "joints", "bus")
+TOP_KEYS = ("name", "description", "source", "units", "convention", "base", "tool", "joints", "bus", "skin")
 UNITS_KEYS = ("length", "angle")
 FRAME_KEYS = ("xyz", "rpy")
 JOINT_KEYS = ("name", "type", "a", "alpha", "d", "theta", "limits", "servo", "max_velocity",
               "max_acceleration", "source")
 SERVO_KEYS = ("id", "model", "zero_tick", "direction", "gear_ratio", "travel_per_rev")
 BUS_KEYS = ("port", "baudrate", "protocol")
+SKIN_KEYS = ("radius", "bulge", "mesh")
+MESH_SUFFIXES = (".stl", ".obj")
 
 _BAUDRATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)
 
@@ -271,6 +273,39 @@ def _bus(ctx: _Ctx, raw: Any, line: int | None) -> BusSpec:
     return BusSpec(port=port, baudrate=baud, protocol=protocol)
 
 
+def _skin(ctx: _Ctx, raw: Any, line: int | None, m_per: float) -> SkinSpec | None:
+    """``skin: {radius: R, bulge: B, mesh: FILE}``, every key optional; FILE relative to the config's folder."""
+    if raw is None:
+        return None
+    mapping = _as_mapping(ctx, raw, "skin", line)
+    _check_keys(ctx, mapping, SKIN_KEYS, "skin")
+    radius = None
+    if "radius" in mapping:
+        radius = _number(ctx, mapping["radius"], "skin.radius", _line_of(mapping, "radius"))
+        if radius <= 0:
+            raise ctx.fail("skin.radius", f"expected a positive length, got {radius:g}", _line_of(mapping, "radius"))
+        radius *= m_per
+    bulge = 0.15
+    if "bulge" in mapping:
+        bulge = _number(ctx, mapping["bulge"], "skin.bulge", _line_of(mapping, "bulge"))
+        if not 0 <= bulge <= 2:
+            raise ctx.fail("skin.bulge", f"expected a number from 0 to 2 (the swell at a full bend), got {bulge:g}",
+                           _line_of(mapping, "bulge"))
+    mesh = None
+    if "mesh" in mapping:
+        text = _string(ctx, mapping["mesh"], "skin.mesh", _line_of(mapping, "mesh")).strip()
+        p = Path(text)
+        if not p.is_absolute() and ctx.path:
+            p = Path(ctx.path).parent / p
+        if p.suffix.lower() not in MESH_SUFFIXES:
+            raise ctx.fail("skin.mesh", f"{text!r}: expected an STL or OBJ file ({', '.join(MESH_SUFFIXES)})",
+                           _line_of(mapping, "mesh"))
+        if not p.is_file():
+            raise ctx.fail("skin.mesh", f"{text!r}: no such file ({p})", _line_of(mapping, "mesh"))
+        mesh = str(p)
+    return SkinSpec(radius_m=radius, bulge=bulge, mesh_path=mesh)
+
+
 def parse_arm(data: Any, path: str | None = None) -> ArmSpec:
     """Validate a parsed YAML document (as from :func:`robokin.yaml_lines.load_with_lines`) into a spec."""
     ctx = _Ctx(path)
@@ -320,12 +355,13 @@ def parse_arm(data: Any, path: str | None = None) -> ArmSpec:
     T_world_base = _frame(ctx, top.get("base"), "base", _line_of(top, "base"), m_per, rad_per)
     T_flange_tool = _frame(ctx, top.get("tool"), "tool", _line_of(top, "tool"), m_per, rad_per)
     bus = _bus(ctx, top.get("bus"), _line_of(top, "bus"))
+    skin = _skin(ctx, top.get("skin"), _line_of(top, "skin"), m_per)
     source = top.get("source")
     description = top.get("description")
     return ArmSpec(name=name, convention=convention, joints=joints, T_world_base=T_world_base,
                    T_flange_tool=T_flange_tool, length_unit=length_unit, angle_unit=angle_unit, bus=bus,
                    source=None if source is None else str(source),
-                   description=None if description is None else str(description), path=path)
+                   description=None if description is None else str(description), path=path, skin=skin)
 
 
 def parse_arm_text(text: str, path: str | None = None) -> ArmSpec:

@@ -195,7 +195,7 @@ class Skin:
                            & np.all(np.abs(local_m[:, 1:]) <= half_width_m * (1 + 1e-12), axis=1))
         self.local_m = np.asarray(local_m, dtype=float)
         self.weights = _bind_rows(self.bone_of_vertex, self.local_m, lengths, self.in_lattice, len(skeleton.bones))
-        self._lengths_rest = lengths
+        self.tube_radius_m: float | None = None                   # set by :meth:`tube`
 
     @property
     def n_vertices(self) -> int:
@@ -258,8 +258,10 @@ class Skin:
             fan = np.column_stack([np.full(tube.around, n), first + (a + 1) % tube.around, first + a])
             faces.append(fan[:, ::-1] if flip else fan)
             n += 1
-        return cls(sk, np.concatenate(bones), np.vstack(locals_), np.vstack(faces),
+        skin = cls(sk, np.concatenate(bones), np.vstack(locals_), np.vstack(faces),
                    half_width_m=tube.radius_m * 1.25, bulge=bulge)
+        skin.tube_radius_m = tube.radius_m
+        return skin
 
     @classmethod
     def from_mesh(cls, arm: Arm, vertices_m: np.ndarray, faces: np.ndarray, *, bulge: float = 0.15,

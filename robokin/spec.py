@@ -84,6 +84,17 @@ class JointSpec:
 
 
 @dataclass(frozen=True)
+class SkinSpec:
+    """The optional ``skin:`` of a config (robokin.skin): a tube of ``radius_m`` around every bone (None: a
+    default from the bone lengths), or the triangle mesh at ``mesh_path`` (STL or OBJ, in the config's length
+    unit, in the world frame at the home pose); ``bulge`` is how much the muscles swell at a full bend."""
+
+    radius_m: float | None = None
+    bulge: float = 0.15
+    mesh_path: str | None = None
+
+
+@dataclass(frozen=True)
 class ArmSpec:
     """A whole arm: its DH table, fixed base/tool frames, units it was written in, and its bus.
 
@@ -102,6 +113,7 @@ class ArmSpec:
     source: str | None = None
     description: str | None = None
     path: str | None = None
+    skin: SkinSpec | None = None
 
     @property
     def dof(self) -> int:
