@@ -1,0 +1,90 @@
+"""Pictures (robokin.plot, ``robokin plot``): written, decodable, showing what was asked, one-line errors."""
+
+from __future__ import annotations
+
+import json
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+import robokin
+from robokin.cli import run
+from robokin.plot import draw_arm, new_axes_3d, plot_arm, save_figure
+from robokin.skin_mesh import skin_for_arm
+from tests.conftest import CONFIGS
+
+OMX = str(CONFIGS / "openmanipulator_x.yaml")
+
+
+def cli(capsys, *argv: str) -> tuple[int, str, str]:
+    code = run(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _pixels(path) -> np.ndarray:
+    img = imread(str(path))
+    assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
+    return img
+
+
+def test_plot_writes_a_png_that_changes_with_the_joints(tmp_path, capsys):
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    code, out, err = cli(capsys, "plot", OMX, "0", "30", "20", "-40", "-o", str(a), "--skin")
+    assert code == 0, err
+    assert f"wrote {a} (1200×900 px PNG), 4 links" in out and "tool at [288.576, 0, 58.9821] mm" in out
+    assert "skin: tube of radius" in out and "8 FFD volumes" in out
+    code, _, err = cli(capsys, "plot", OMX, "0", "-30", "20", "40", "-o", str(b), "--skin")
+    assert code == 0, err
+    pa, pb = _pixels(a), _pixels(b)
+    assert pa.shape == pb.shape == (900, 1200, 4)
+    assert pa.std() > 0.01                                       # not a blank canvas
+    assert np.abs(pa - pb).max() > 0.1 and (np.abs(pa - pb).sum(axis=2) > 0.1).mean() > 0.001
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "b.png"]     # no temp files left
+
+
+def test_plot_default_pose_is_home_and_workspace_and_svg(tmp_path, capsys):
+    out_svg = tmp_path / "arm.svg"
+    code, out, err = cli(capsys, "plot", OMX, "-o", str(out_svg), "--workspace", "--samples", "500", "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["format"] == "svg" and doc["joints"] == [0.0, 0.0, 0.0, 0.0]
+    assert doc["tool"] == pytest.approx([274.0, 0.0, 205.0], abs=1e-5)
+    assert doc["workspace_samples"] == 500 and doc["bones"] == 4
+    assert doc["workspace_max"][2] > 205 and doc["units"] == {"length": "mm", "angle": "deg"}
+    root = ET.parse(out_svg).getroot()
+    assert root.tag.endswith("svg") and len(out_svg.read_bytes()) > 10_000
+
+
+@pytest.mark.parametrize("argv, code, expect", [
+    (["0", "0", "0", "0", "-o", "{d}/x.jpg"], 2, "unknown picture format '.jpg'; expected one of: .png, .svg"),
+    (["0", "0", "0", "200", "-o", "{d}/x.png"], 2, "wrist = 200 deg is outside its limits [-102.6, 117] deg"),
+    (["0", "0", "-o", "{d}/x.png"], 2, "has 4 joints (waist, shoulder, elbow, wrist); got 2 values"),
+    (["-o", "{d}/nowhere/x.png"], 1, "no such folder"),
+    (["-o", "{d}/x.png", "--samples", "0", "--workspace"], 2, "--samples must be >= 1"),
+])
+def test_plot_bad_input_is_one_line(tmp_path, capsys, argv, code, expect):
+    got, out, err = cli(capsys, "plot", OMX, *[a.format(d=tmp_path) for a in argv])
+    assert got == code and expect in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_draw_arm_on_a_callers_axes_returns_the_frame_origins(tmp_path):
+    """The building block plot-motion uses: draw on any 3D axes, save atomically."""
+    arm = robokin.load_arm(OMX)
+    fig, ax = new_axes_3d((4, 3), dpi=80)
+    pts = draw_arm(ax, arm, np.radians([10, 20, 30, 40]))
+    assert pts.shape == (6, 3)
+    assert np.allclose(pts[-1], arm.fk(np.radians([10, 20, 30, 40]))[:3, 3] * 1000)
+    assert save_figure(fig, tmp_path / "m.png") == (320, 240)
+    assert _pixels(tmp_path / "m.png").shape == (240, 320, 4)
+
+
+def test_plot_arm_with_a_skin_and_lattice(tmp_path):
+    arm = robokin.load_arm(OMX)
+    skin = skin_for_arm(arm)
+    pic = plot_arm(arm, np.radians([0, 30, 20, -40]), tmp_path / "s.png", skin=skin, lattice=True)
+    assert pic.skin_vertices == skin.n_vertices and pic.bones == 4
+    assert _pixels(tmp_path / "s.png").std() > 0.01
