@@ -60,7 +60,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
         return 0
     units = sorted({u.joint_unit(i) for i in range(arm.dof)})
     print(f"{arm.name}: wrote {pic.path} ({pic.width_px}×{pic.height_px} px {pic.format.upper()}), "
-          f"{pic.bones} links")
+          f"{pic.bones} bones")
     print(f"  joints {_vec(np.array(joints))} {'/'.join(units)}; tool at {_vec(pic.tool_position)} {lu}")
     if skin is not None:
         kind = f"mesh {arm.spec.skin.mesh_path}" if skin.tube_radius_m is None and arm.spec.skin else \

@@ -28,7 +28,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from robokin.arm import Arm
 from robokin.errors import RobokinError
-from robokin.skeleton import Skeleton
+from robokin.skeleton import Skeleton, link_points
 from robokin.skin import Skin
 
 FORMATS = {".png": "png", ".svg": "svg"}
@@ -96,7 +96,8 @@ def draw_arm(ax: Any, arm: Arm, q: np.ndarray | list[float], *, frames: bool = T
              ) -> np.ndarray:
     """Draw the arm at joint values ``q`` (rad / m) on a 3D axes, from its DH frames.
 
-    Links: the bones between successive frame origins (base, DH frames, tool) with a dot at each origin.
+    Links: the skeleton of :func:`robokin.skeleton.link_points` (each link along its joint axis by d and its
+    common normal by a, through every frame origin: base, DH frames, tool) with a dot at each origin.
     Joint axes: a line along each joint's axis through its origin (solid for revolute, dashed for prismatic).
     Frames: x/y/z triads (red/green/blue) at the base, every DH frame and the tool. Tool: a marker.
     Returns the frame origins drawn, (n+2, 3), in the config's length unit.
@@ -106,7 +107,8 @@ def draw_arm(ax: Any, arm: Arm, q: np.ndarray | list[float], *, frames: bool = T
     F = arm.frames(q)
     origins = F[:, :3, 3] * k
     size = _scale_m(arm, q) * k
-    ax.plot(*origins.T, "-", color=colour, lw=3.0, alpha=alpha, solid_capstyle="round", label=label, zorder=5)
+    ax.plot(*(link_points(arm, F) * k).T, "-", color=colour, lw=3.0, alpha=alpha, solid_capstyle="round",
+            label=label, zorder=5)
     ax.scatter(*origins[:-1].T, s=18, color=colour, alpha=alpha, depthshade=False, zorder=6)
     if joint_axes:
         _, axes, joint_origins, _ = arm.chain.batch_state(q[None])

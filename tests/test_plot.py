@@ -34,7 +34,7 @@ def test_plot_writes_a_png_that_changes_with_the_joints(tmp_path, capsys):
     a, b = tmp_path / "a.png", tmp_path / "b.png"
     code, out, err = cli(capsys, "plot", OMX, "0", "30", "20", "-40", "-o", str(a), "--skin")
     assert code == 0, err
-    assert f"wrote {a} (1200×900 px PNG), 4 links" in out and "tool at [288.576, 0, 58.9821] mm" in out
+    assert f"wrote {a} (1200×900 px PNG), 4 bones" in out and "tool at [288.576, 0, 58.9821] mm" in out
     assert "skin: tube of radius" in out and "8 FFD volumes" in out
     code, _, err = cli(capsys, "plot", OMX, "0", "-30", "20", "40", "-o", str(b), "--skin")
     assert code == 0, err
