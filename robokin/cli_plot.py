@@ -65,7 +65,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
     if skin is not None:
         kind = f"mesh {arm.spec.skin.mesh_path}" if skin.tube_radius_m is None and arm.spec.skin else \
             f"tube of radius {_g((skin.tube_radius_m or 0) / u.m_per)} {lu}"
-        print(f"  skin: {kind}, {skin.n_vertices} vertices in {2 * pic.bones} FFD volumes, bulge {_g(skin.bulge)}")
+        volumes = 2 * len(skin.skeleton.bones)
+        print(f"  skin: {kind}, {skin.n_vertices} vertices in {volumes} FFD volumes, bulge {_g(skin.bulge)}")
     if pic.workspace_min is not None:
         lo, hi = pic.workspace_min, pic.workspace_max
         ranges = ", ".join(f"{a} {_g(lo[i])}…{_g(hi[i])}" for i, a in enumerate("xyz"))

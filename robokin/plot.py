@@ -28,7 +28,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from robokin.arm import Arm
 from robokin.errors import RobokinError
-from robokin.skeleton import Skeleton, link_points
+from robokin.skeleton import link_points
 from robokin.skin import Skin
 
 FORMATS = {".png": "png", ".svg": "svg"}
@@ -193,6 +193,12 @@ class ArmPicture:
     workspace_max: np.ndarray | None = field(default=None)
 
 
+def _bones_at(arm: Arm, q: np.ndarray) -> int:
+    """How many skeleton segments have a length at ``q`` (what the picture shows as links)."""
+    seg = np.diff(link_points(arm, arm.frames(q)), axis=0)
+    return int(np.count_nonzero(np.linalg.norm(seg, axis=1) >= 1e-6))
+
+
 def plot_arm(arm: Arm, q: np.ndarray | list[float], path: str | Path, *, workspace: bool = False,
              samples: int = 4000, skin: Skin | None = None, lattice: bool = False,
              title: str | None = None) -> ArmPicture:
@@ -212,7 +218,7 @@ def plot_arm(arm: Arm, q: np.ndarray | list[float], path: str | Path, *, workspa
     ax.set_title(title or arm.name)
     w, h = save_figure(fig, path)
     return ArmPicture(path=str(path), format=figure_format(path), width_px=w, height_px=h, q=q,
-                      tool_position=drawn[0][-1], bones=len(skin.skeleton.bones if skin else Skeleton(arm).bones),
+                      tool_position=drawn[0][-1], bones=_bones_at(arm, q),
                       skin_vertices=0 if skin is None else skin.n_vertices,
                       workspace_samples=0 if cloud is None else len(cloud),
                       workspace_min=None if cloud is None else cloud.min(axis=0),

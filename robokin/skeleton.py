@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robokin.arm import Arm
+from robokin.errors import ConfigError
 from robokin.spec import Convention
 
 _EPS_M = 1e-6
@@ -130,7 +131,8 @@ class Skeleton:
                               ref_local=R_c_rest.T @ y, length_m=float(lengths[i_nom])))
             prev_dir, prev_ref = d_world, y
         if not bones:
-            raise ValueError(f"{arm.name}: every frame origin coincides; there are no bones to draw or skin")
+            raise ConfigError(f"{arm.name}: every frame origin coincides over the joint range, so there are no "
+                              "bones to skin (give the links a, d or a tool offset)", path=arm.spec.path)
         self.bones: tuple[Bone, ...] = tuple(bones)
 
     @staticmethod

@@ -309,3 +309,20 @@ def test_skeletons_of_every_shipped_arm_are_consistent():
         assert np.abs(np.einsum("bij,bik->bjk", pose.R, pose.R) - np.eye(3)).max() < 1e-12
         if all(j.is_revolute for j in arm.spec.joints):
             assert np.allclose(pose.length_m, [b.length_m for b in sk.bones], atol=1e-12), cfg.name
+
+
+def test_an_stl_skin_deforms_like_the_tube_it_was_cut_from(tmp_path):
+    """STL keeps three vertices per triangle: each must land where the tube's shared vertex lands."""
+    trimesh = pytest.importorskip("trimesh")
+    arm, tube = _tube(LECTURE)
+    rest = tube.rest_vertices()
+    trimesh.Trimesh(rest * 1000, tube.faces, process=False).export(tmp_path / "sleeve.stl")
+    cfg = tmp_path / "arm.yaml"
+    cfg.write_text(LECTURE.read_text() + "skin: {mesh: sleeve.stl}\n")
+    skin = skin_for_arm(robokin.load_arm(cfg))
+    assert skin.n_vertices == 3 * len(tube.faces)
+    q = np.array([-0.4, 0.9, 1.3])
+    got = skin.deform(q)[skin.faces]                       # (F, 3, 3) per triangle corner
+    want = tube.deform(q)[tube.faces]
+    grain = np.abs((rest * 1000).astype(np.float32) / 1000 - rest).max()   # STL stores float32 coordinates
+    assert 0 < grain < 1e-7 and np.abs(got - want).max() < 4 * grain
