@@ -173,6 +173,11 @@ class Tube:
     around: int = 24
     ring_spacing_m: float | None = None          # default: half the radius
 
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.radius_m) and self.radius_m > 0) or self.around < 3 or \
+                (self.ring_spacing_m is not None and not self.ring_spacing_m > 0):
+            raise SkinError(f"a tube needs radius_m > 0, around >= 3 and ring_spacing_m > 0, got {self}")
+
 
 class Skin:
     """A skin mesh bound to an arm's FFD lattices. :meth:`deform` gives its vertices at joint values q.
@@ -184,6 +189,12 @@ class Skin:
 
     def __init__(self, skeleton: Skeleton, bone_of_vertex: np.ndarray, local_m: np.ndarray, faces: np.ndarray,
                  half_width_m: float, bulge: float) -> None:
+        if not 0 <= bulge <= 2:
+            raise SkinError(f"bulge must be from 0 to 2 (the swell at a full bend), got {bulge}")
+        faces = np.asarray(faces)
+        if faces.ndim != 2 or faces.shape[1] != 3 or (faces.size and not 0 <= faces.min() <= faces.max()
+                                                       < len(local_m)):
+            raise SkinError(f"faces must be (F, 3) vertex indices below {len(local_m)}, got shape {faces.shape}")
         self.skeleton = skeleton
         self.bulge = float(bulge)
         self.half_width_m = float(half_width_m)
@@ -227,8 +238,6 @@ class Skin:
              skeleton: Skeleton | None = None) -> Skin:
         """A closed tube around every bone, each bound in its own straight lattice (Chadwick's starting
         position: the skin at a pose is the tube bent by the joints; rings meet on the shared planes)."""
-        if not tube.radius_m > 0 or tube.around < 3:
-            raise SkinError(f"a tube needs a radius > 0 and at least 3 vertices around, got {tube}")
         sk = skeleton or Skeleton(arm, q_rest)
         spacing = tube.ring_spacing_m or tube.radius_m / 2
         phi = np.linspace(0, 2 * np.pi, tube.around, endpoint=False)

@@ -182,8 +182,8 @@ def test_mesh_vertices_outside_every_lattice_move_rigidly_with_their_bone():
 
 @pytest.mark.parametrize("seed", range(4))
 def test_no_tear_across_bent_joints(seed):
-    """Rings on either side of every join meet exactly; no edge of the mesh stretches more than 2.5×; the same
-    tubes moved rigidly with their bones would gape by millimetres."""
+    """Rings on either side of every join meet exactly; no edge of the mesh stretches more than 1.6× (measured
+    0.59–1.38× over these poses); the same tubes moved rigidly with their bones would gape by 5–26 mm."""
     arm, skin = _tube(bulge=0.2)
     rng = np.random.default_rng(seed)
     q = rng.uniform(arm.lower, arm.upper) * 0.8
@@ -201,7 +201,7 @@ def test_no_tear_across_bent_joints(seed):
     edges = np.vstack([skin.faces[:, [0, 1]], skin.faces[:, [1, 2]], skin.faces[:, [2, 0]]])
     stretch = (np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)
                / np.linalg.norm(rest[edges[:, 0]] - rest[edges[:, 1]], axis=1))
-    assert stretch.max() < 2.5
+    assert stretch.max() < 1.6 and stretch.min() > 0.4
     assert max(gaps_rigid) > 1e-3
 
 
