@@ -78,12 +78,12 @@ def add_plot_verbs(sub: argparse._SubParsersAction) -> None:
     """Register ``plot`` on the ``robokin`` parser."""
     p = sub.add_parser(
         "plot", help="picture of the arm in 3D (PNG/SVG): links, joint axes, frames, tool; --skin, --workspace",
-        description="Draw the arm in 3D from its DH frames: links between the frame origins, joint axes "
-                    "(purple; dashed for prismatic), x/y/z frames (red/green/blue), the tool (star). Joint "
-                    "values Q1 … Qn in the config's units, inside the limits; none: the home pose (zero "
-                    "joints clamped into the limits). --skin adds the soft skin of the config's 'skin:' key "
-                    "(or a tube), deformed by its FFD lattices; --workspace a cloud of sampled reachable tool "
-                    "positions. PNG or SVG by the extension of -o.",
+        description="Draw the arm in 3D from its DH frames: the links (each along its joint axis by d and its\n"
+                    "common normal by a), joint axes (purple; dashed for prismatic), x/y/z frames (red/green/blue)\n"
+                    "and the tool (star). Joint values Q1 … Qn in the config's units, inside the limits; none: the\n"
+                    "home pose (zero joints clamped into the limits). --skin adds the soft skin of the config's\n"
+                    "'skin:' key (or a tube) deformed by its FFD lattices; --workspace a cloud of sampled\n"
+                    "reachable tool positions. PNG or SVG by the extension of -o; written atomically.",
         epilog="Examples:\n"
                "  robokin plot configs/openmanipulator_x.yaml 0 30 20 -40 -o arm.png --skin\n"
                "  robokin plot configs/ur5.yaml -o ur5.svg --workspace",
