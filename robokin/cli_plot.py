@@ -33,6 +33,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
         raise CliError(str(exc), EXIT_USAGE) from None
     if args.samples < 1:
         raise CliError(f"--samples must be >= 1, got {args.samples}")
+    if args.view is not None:
+        _finite("--view", args.view)
     arm = load_arm(args.config)
     u = Units(arm)
     if args.joints:
@@ -43,7 +45,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     skin = skin_for_arm(arm) if args.skin or args.lattice else None
     try:
         pic = plot_arm(arm, q, args.output, workspace=args.workspace, samples=args.samples, skin=skin,
-                       lattice=args.lattice)
+                       lattice=args.lattice, view_deg=None if args.view is None else tuple(args.view))
     except PlotError as exc:
         raise CliError(str(exc), EXIT_FAILED) from None
     lu = u.length.value
@@ -96,6 +98,8 @@ def add_plot_verbs(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workspace", action="store_true", help="draw the reachable workspace as a sampled cloud")
     p.add_argument("--samples", type=int, default=4000, metavar="N",
                    help="joint vectors sampled for --workspace (default 4000)")
+    p.add_argument("--view", type=float, nargs=2, metavar=("ELEV", "AZIM"),
+                   help="camera elevation and azimuth in degrees (default 22 -58); 90 -90 looks down on x-y")
     p.add_argument("--json", action="store_true",
                    help='print {"path", "format", "width_px", "height_px", "joints", "tool", …}')
     p.set_defaults(func=cmd_plot)

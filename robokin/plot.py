@@ -201,11 +201,16 @@ def _bones_at(arm: Arm, q: np.ndarray) -> int:
 
 def plot_arm(arm: Arm, q: np.ndarray | list[float], path: str | Path, *, workspace: bool = False,
              samples: int = 4000, skin: Skin | None = None, lattice: bool = False,
-             title: str | None = None) -> ArmPicture:
-    """Draw ``arm`` at ``q`` (rad / m), optionally its workspace cloud and a skin, and write ``path``."""
+             title: str | None = None, view_deg: tuple[float, float] | None = None) -> ArmPicture:
+    """Draw ``arm`` at ``q`` (rad / m), optionally its workspace cloud and a skin, and write ``path``.
+
+    ``view_deg`` is the camera's (elevation, azimuth) in degrees (default (22, −58)).
+    """
     figure_format(path)
     q = arm.check_q(q)
     fig, ax = new_axes_3d()
+    if view_deg is not None:
+        ax.view_init(elev=view_deg[0], azim=view_deg[1])
     drawn = [draw_arm(ax, arm, q)]
     cloud = None
     if workspace:

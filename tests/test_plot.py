@@ -36,7 +36,7 @@ def test_plot_writes_a_png_that_changes_with_the_joints(tmp_path, capsys):
     assert code == 0, err
     assert f"wrote {a} (1200×900 px PNG), 4 bones" in out and "tool at [288.576, 0, 58.9821] mm" in out
     assert "skin: tube of radius" in out and "8 FFD volumes" in out
-    code, _, err = cli(capsys, "plot", OMX, "0", "-30", "20", "40", "-o", str(b), "--skin")
+    code, _, err = cli(capsys, "plot", OMX, "0", "-30", "20", "40", "-o", str(b), "--skin", "--view", "30", "-50")
     assert code == 0, err
     pa, pb = _pixels(a), _pixels(b)
     assert pa.shape == pb.shape == (900, 1200, 4)
@@ -64,6 +64,7 @@ def test_plot_default_pose_is_home_and_workspace_and_svg(tmp_path, capsys):
     (["0", "0", "-o", "{d}/x.png"], 2, "has 4 joints (waist, shoulder, elbow, wrist); got 2 values"),
     (["-o", "{d}/nowhere/x.png"], 1, "no such folder"),
     (["-o", "{d}/x.png", "--samples", "0", "--workspace"], 2, "--samples must be >= 1"),
+    (["-o", "{d}/x.png", "--view", "inf", "0"], 2, "--view: values must be finite numbers"),
 ])
 def test_plot_bad_input_is_one_line(tmp_path, capsys, argv, code, expect):
     got, out, err = cli(capsys, "plot", OMX, *[a.format(d=tmp_path) for a in argv])
