@@ -36,7 +36,7 @@ def test_plot_writes_a_png_that_changes_with_the_joints(tmp_path, capsys):
     assert code == 0, err
     assert f"wrote {a} (1200×900 px PNG), 4 bones" in out and "tool at [288.576, 0, 58.9821] mm" in out
     assert "skin: tube of radius" in out and "8 FFD volumes" in out
-    code, _, err = cli(capsys, "plot", OMX, "0", "-30", "20", "40", "-o", str(b), "--skin", "--view", "30", "-50")
+    code, _, err = cli(capsys, "plot", OMX, "0", "-30", "20", "40", "-o", str(b), "--skin")
     assert code == 0, err
     pa, pb = _pixels(a), _pixels(b)
     assert pa.shape == pb.shape == (900, 1200, 4)
@@ -47,7 +47,8 @@ def test_plot_writes_a_png_that_changes_with_the_joints(tmp_path, capsys):
 
 def test_plot_default_pose_is_home_and_workspace_and_svg(tmp_path, capsys):
     out_svg = tmp_path / "arm.svg"
-    code, out, err = cli(capsys, "plot", OMX, "-o", str(out_svg), "--workspace", "--samples", "500", "--json")
+    code, out, err = cli(capsys, "plot", OMX, "-o", str(out_svg), "--workspace", "--samples", "500", "--json",
+                         "--view", "30", "-50")
     assert code == 0, err
     doc = json.loads(out)
     assert doc["format"] == "svg" and doc["joints"] == [0.0, 0.0, 0.0, 0.0]
