@@ -90,3 +90,19 @@ def test_plot_arm_with_a_skin_and_lattice(tmp_path):
     pic = plot_arm(arm, np.radians([0, 30, 20, -40]), tmp_path / "s.png", skin=skin, lattice=True)
     assert pic.skin_vertices == skin.n_vertices and pic.bones == 4
     assert _pixels(tmp_path / "s.png").std() > 0.01
+
+
+def test_plot_draws_the_mesh_skin_a_config_names(tmp_path, capsys):
+    arm = robokin.load_arm(OMX)
+    skin = skin_for_arm(arm)
+    V = skin.rest_vertices() * 1000
+    (tmp_path / "cover.obj").write_text("".join(f"v {x:.17g} {y:.17g} {z:.17g}\n" for x, y, z in V)
+                                        + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in skin.faces))
+    cfg = tmp_path / "omx.yaml"
+    cfg.write_text((CONFIGS / "openmanipulator_x.yaml").read_text() + "skin: {mesh: cover.obj}\n")
+    code, out, err = cli(capsys, "plot", str(cfg), "0", "40", "30", "-50", "-o", str(tmp_path / "m.png"), "--skin")
+    assert code == 0, err
+    assert f"skin: mesh {tmp_path / 'cover.obj'}, {skin.n_vertices} vertices in 8 FFD volumes" in out
+    (tmp_path / "cover.obj").write_text("v 0 0 0\n")
+    code, out, err = cli(capsys, "plot", str(cfg), "-o", str(tmp_path / "m.png"), "--skin")
+    assert code == 2 and "cover.obj" in err and "skin.mesh" in err and err.count("\n") == 1
