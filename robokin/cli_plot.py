@@ -11,19 +11,16 @@ import numpy as np
 from robokin.arm import load_arm
 
 
-def _g(v: float) -> str:
-    out = round(float(v), 9)
-    return f"{0.0 if out == 0 else out:.6g}"
-
-
 def _vec(values: np.ndarray) -> str:
+    from robokin.cli import _g
+
     return "[" + ", ".join(_g(v) for v in values) + "]"
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
     # matplotlib and the skin load only for this verb (every other verb starts faster without them); the CLI's
     # helpers are imported here because robokin.cli imports this module.
-    from robokin.cli import EXIT_FAILED, EXIT_USAGE, CliError, Units, _finite
+    from robokin.cli import EXIT_FAILED, EXIT_USAGE, CliError, Units, _finite, _g
     from robokin.plot import PlotError, figure_format, plot_arm
     from robokin.skin_mesh import skin_for_arm
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -189,8 +189,8 @@ class ArmPicture:
     bones: int
     skin_vertices: int = 0
     workspace_samples: int = 0
-    workspace_min: np.ndarray | None = field(default=None)
-    workspace_max: np.ndarray | None = field(default=None)
+    workspace_min: np.ndarray | None = None
+    workspace_max: np.ndarray | None = None
 
 
 def _bones_at(arm: Arm, q: np.ndarray) -> int:
