@@ -23,6 +23,7 @@ from robokin.cli_bus import BusCliError, add_bus_verbs, exit_code
 from robokin.cli_calibrate import add_calibrate_verbs
 from robokin.cli_kincal import add_kincal_verbs
 from robokin.cli_move import MoveCliError, add_move_verbs
+from robokin.cli_plot import add_plot_verbs
 from robokin.cli_sim import add_sim_verbs
 from robokin.console import console
 from robokin.errors import ConfigError, JointValueError, RobokinError, TargetError
@@ -340,6 +341,7 @@ def build_parser() -> _Parser:
     add_kincal_verbs(sub)
     add_calibrate_verbs(sub)
     add_sim_verbs(sub)
+    add_plot_verbs(sub)
     return p
 
 

@@ -109,6 +109,17 @@ class CalibrationSpec:
 
 
 @dataclass(frozen=True)
+class SkinSpec:
+    """The optional ``skin:`` of a config (robokin.skin): a tube of ``radius_m`` around every bone (None: a
+    default from the bone lengths), or the triangle mesh at ``mesh_path`` (STL or OBJ, in the config's length
+    unit, in the world frame at the home pose); ``bulge`` is how much the muscles swell at a full bend."""
+
+    radius_m: float | None = None
+    bulge: float = 0.15
+    mesh_path: str | None = None
+
+
+@dataclass(frozen=True)
 class ArmSpec:
     """A whole arm: its DH table, fixed base/tool frames, units it was written in, and its bus.
 
@@ -128,6 +139,7 @@ class ArmSpec:
     description: str | None = None
     path: str | None = None
     calibration: CalibrationSpec = field(default_factory=CalibrationSpec)
+    skin: SkinSpec | None = None
 
     @property
     def dof(self) -> int:

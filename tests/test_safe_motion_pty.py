@@ -18,7 +18,7 @@ import pytest
 import robokin
 from drivers.control_table import Register
 from drivers.sim.bus import Clock
-from drivers.sim.pty_server import PtyServer
+from drivers.sim.pty_server import PtyServer, raise_priority
 from robokin.session import joint_limits, joint_mappings
 from robokin.simulated import sim_bus_for
 from tests.conftest import CONFIGS, ROOT
@@ -34,7 +34,12 @@ def served(tmp_path) -> Iterator[tuple[object, str, PtyServer]]:
     sim = sim_bus_for(robokin.load_arm_spec(OMX), clock=Clock(1.0))
     link = str(tmp_path / "omx")
     server = PtyServer(sim, link)
-    thread = threading.Thread(target=server.serve_forever, daemon=True)
+
+    def serve() -> None:
+        raise_priority()  # this thread only, as robokin sim-bus does for its process
+        server.serve_forever()
+
+    thread = threading.Thread(target=serve, daemon=True)
     thread.start()
     try:
         yield sim, link, server
