@@ -43,8 +43,11 @@ def _r(v: float) -> float:
 def _session(args: argparse.Namespace) -> ArmSession:
     if args.sim and args.port:
         raise MoveCliError("give either --port PATH or --sim, not both", 2)
+    mounting = getattr(args, "sim_mounting", None)
+    if mounting and not args.sim:
+        raise MoveCliError("--sim-mounting needs --sim (it mounts the in-process simulated servos)", 2)
     return connect(args.config, port=args.port, sim=args.sim, baudrate=args.baudrate,
-                   calibration=getattr(args, "calibration", None))
+                   calibration=getattr(args, "calibration", None), sim_mounting=mounting)
 
 
 def _say_setup(args: argparse.Namespace, session: ArmSession) -> None:
@@ -218,6 +221,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="machine-readable output only")
     p.add_argument("--calibration", metavar="FILE", help="servo calibration file (default: the config's "
                                                           "calibration.file; see 'robokin calibrate')")
+    p.add_argument("--sim-mounting", metavar="M.yaml", help="with --sim: mount the simulated servos as M.yaml "
+                                                            "says (joints: {NAME: {zero_tick, direction}})")
 
 
 def add_move_verbs(sub: Any) -> None:

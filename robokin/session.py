@@ -491,11 +491,13 @@ def bus_settings(spec: ArmSpec) -> tuple[int, int]:
 
 def connect(config: str | Path | Arm, *, port: str | None = None, sim: bool = False,
             baudrate: int | None = None, check: bool = True, sim_faults=None, wire_timing: bool = False,
-            calibration=None) -> ArmSession:
+            calibration=None, sim_mounting: str | Path | None = None) -> ArmSession:
     """Open a session with the arm of ``config``: on ``port`` (default: the config's ``bus.port``), or on an
     in-process simulated bus built from the config (``sim=True``). Checks every servo (``check``).
-    ``calibration``: a servo calibration file (default: the config's ``calibration.file``; False: none)."""
+    ``calibration``: a servo calibration file (default: the config's ``calibration.file``; False: none).
+    ``sim_mounting``: with ``sim``, a mounting file for the simulated servos (the truth a calibration finds)."""
     arm = config if isinstance(config, Arm) else load_arm(config)
+    config_spec = arm.spec
     cal = resolve_calibration(arm, calibration)
     if cal is not None:
         arm = Arm(apply_calibration(arm.spec, cal))
@@ -508,9 +510,11 @@ def connect(config: str | Path | Arm, *, port: str | None = None, sim: bool = Fa
     on_close = None
     sim_bus: SimBus | None = None
     if sim:
-        from robokin.simulated import open_sim  # only a simulated session loads the simulator
+        from robokin.simulated import load_mounting, open_sim  # only a simulated session loads the simulator
 
-        port_name, sim_bus, on_close = open_sim(spec, faults=sim_faults, wire_timing=wire_timing)
+        mounting = load_mounting(sim_mounting, config_spec) if sim_mounting else None
+        port_name, sim_bus, on_close = open_sim(config_spec, faults=sim_faults, wire_timing=wire_timing,
+                                                mounting=mounting)
     else:
         port_name = port or spec.bus.port
         if not port_name:

@@ -46,8 +46,10 @@ def segments(t: np.ndarray, gap_s: float = 0.02) -> list[slice]:
 
 
 def _fits(t: np.ndarray, q: np.ndarray, w_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity and acceleration (N', n) from a least-squares quadratic over every window of ``w_s`` seconds:
-    one packet that reached the bus a few ms late barely moves a fit, but a burst or a velocity step shows."""
+    """Velocity and acceleration (N', n) over every window of ``w_s`` seconds: the slope of a least-squares
+    line (a weighted mean of the pairwise slopes, so never above the fastest pair) and twice the leading
+    coefficient of a least-squares quadratic. One packet that reached the bus a few ms late barely moves a
+    fit; a burst or a velocity step shows."""
     vs, acs = [], []
     j = 0
     for i in range(len(t)):
@@ -57,9 +59,8 @@ def _fits(t: np.ndarray, q: np.ndarray, w_s: float) -> tuple[np.ndarray, np.ndar
             break
         tt = t[i:j + 1] - 0.5 * (t[i] + t[j])
         A = np.stack([np.ones_like(tt), tt, tt * tt], axis=1)
-        c = np.linalg.lstsq(A, q[i:j + 1], rcond=None)[0]
-        vs.append(c[1])
-        acs.append(2 * c[2])
+        vs.append(np.linalg.lstsq(A[:, :2], q[i:j + 1], rcond=None)[0][1])
+        acs.append(2 * np.linalg.lstsq(A, q[i:j + 1], rcond=None)[0][2])
     n = q.shape[1]
     return np.array(vs).reshape(-1, n), np.array(acs).reshape(-1, n)
 
@@ -79,3 +80,16 @@ def windowed(t: np.ndarray, q: np.ndarray, w_s: float = 0.2, gap_s: float = 0.02
     if len(gaps):
         vmax = np.maximum(vmax, (np.abs(q[gaps + 1] - q[gaps]) / (t[gaps + 1] - t[gaps])[:, None]).max(axis=0))
     return vmax, amax
+
+
+def trace_goal_stream(records: list[dict], mappings: list[JointMapping], address: int = GOAL_POSITION_P2
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """(t_s (N,), q (N, n)) from a bus trace (``robokin sim-bus --trace``): every SYNC_WRITE of Goal Position
+    that reached every servo, in joint units, at the bus time it arrived."""
+    t, rows = [], []
+    for r in records:
+        if r["inst"] == "SYNC_WRITE" and r["address"] == address and all(str(m.servo_id) in r["values"]
+                                                                          for m in mappings):
+            t.append(r["t"])
+            rows.append([m.from_ticks(r["values"][str(m.servo_id)]) for m in mappings])
+    return np.array(t), np.array(rows).reshape(-1, len(mappings))

@@ -150,8 +150,8 @@ def test_a_blocked_joint_stops_the_move_and_the_others_decelerate(arm_cfg):
         since = len(session.sim.log)
 
         def block(fraction: float) -> None:
-            if fraction > 0.1:
-                session.sim.servo(1)._step = lambda h: None  # its shaft no longer moves
+            if fraction > 0.1 and 1 not in session.sim.faults.block:
+                session.sim.faults.block[1] = session.sim.clock.now()  # from now its shaft no longer moves
 
         with pytest.raises(MotionError, match=r"joint 'a' \(servo 1\) lags its trajectory.*holds where it is"):
             session.move_to(target(session, 25, 10), progress=block)
