@@ -169,12 +169,13 @@ class DynamixelBus:
         value, result, _ = self._ph.read1ByteTxRx(self._require(), servo_id, spec.address)
         return value if result == sdk.COMM_SUCCESS else None
 
-    def _retry(self, fn, *args):
-        for attempt in range(self.retries + 1):
+    def _retry(self, fn, *args, retries: int | None = None):
+        retries = self.retries if retries is None else retries
+        for attempt in range(retries + 1):
             try:
                 return fn(*args)
             except (NoReplyError, CorruptReplyError):
-                if attempt == self.retries:
+                if attempt == retries:
                     raise
                 self.retry_count += 1
         raise AssertionError("unreachable")
@@ -272,8 +273,8 @@ class DynamixelBus:
         self.models.update(found)
         return found
 
-    def read(self, servo_id: int, register: Register | str) -> int:
-        """A register's raw value (signed where the item is)."""
+    def read(self, servo_id: int, register: Register | str, retries: int | None = None) -> int:
+        """A register's raw value (signed where the item is); ``retries`` overrides the bus's."""
         spec = self._spec(servo_id, register)
         port = self._require()
         reader = {1: self._ph.read1ByteTxRx, 2: self._ph.read2ByteTxRx, 4: self._ph.read4ByteTxRx}[spec.size]
@@ -283,7 +284,7 @@ class DynamixelBus:
             self._check(result, error, servo_id, "read", spec.register.value)
             return _signed(value, spec.size) if spec.signed else value
 
-        return self._retry(once)
+        return self._retry(once, retries=retries)
 
     def read_si(self, servo_id: int, register: Register | str) -> float:
         """A register in SI units (``raw · unit_si``; see the register's ``unit``)."""
@@ -343,8 +344,10 @@ class DynamixelBus:
         if result != sdk.COMM_SUCCESS:
             raise CommunicationError(f"sync write of {first.register.value}: {self._ph.getTxRxResult(result)}")
 
-    def sync_read(self, register: Register | str, ids: Iterable[int], fast: bool = False) -> dict[int, int]:
-        """One SYNC_READ (or FAST_SYNC_READ) of ``register`` → {id: value}. Protocol 2.0 only.
+    def sync_read(self, register: Register | str, ids: Iterable[int], fast: bool = False,
+                  retries: int | None = None) -> dict[int, int]:
+        """One SYNC_READ (or FAST_SYNC_READ) of ``register`` → {id: value}. Protocol 2.0 only. ``retries``
+        overrides the bus's (a control loop reads again next cycle instead).
 
         Sent with the SDK's ``syncReadTx`` and received with its ``readRx`` per servo (or ``fastSyncReadRx``),
         rather than through ``GroupSyncRead``, which drops each servo's error byte: a hardware alert raised
@@ -395,7 +398,7 @@ class DynamixelBus:
                 self._check(result, error, sid, "fast sync read" if fast else "sync read", name)
             return out
 
-        return self._retry(once)
+        return self._retry(once, retries=retries)
 
     def bulk_read(self, items: Iterable[tuple[int, Register | str]]) -> dict[tuple[int, Register], int]:
         """One BULK_READ of possibly different registers on different servos → {(id, register): value}.

@@ -146,9 +146,24 @@ def _report(args: argparse.Namespace, session: ArmSession, rep: MoveReport, verb
         _print_joints(con, session, out["joints"])
     if not rep.reached:
         print(f"robokin {verb}: the tool stopped {out['error']:.3g} {lu} from the target (tolerance "
-              f"{args.tolerance:g} {lu})", file=sys.stderr)
+              f"{args.tolerance:g} {lu}){_short_of_goal(session, rep)}", file=sys.stderr)
         return 1
     return 0
+
+
+def _short_of_goal(session: ArmSession, rep: MoveReport) -> str:
+    """'; joint X (servo N) stopped D short of its goal' for the joint furthest from where the plan put it."""
+    if rep.goal_joints is None:
+        return ""
+    ticks = np.abs(rep.joints - rep.goal_joints) * np.array([m.ticks_per_unit for m in session.mappings])
+    j = int(np.argmax(ticks))
+    if ticks[j] < 3:
+        return ""
+    spec = session.arm.spec
+    unit = spec.angle_unit if spec.joints[j].is_revolute else spec.length_unit
+    gap = abs(rep.joints[j] - rep.goal_joints[j]) / unit.to_si
+    return (f"; joint {spec.joints[j].name!r} (servo {session.ids[j]}) stopped {gap:.3g} {unit.value} short of its "
+            "goal (held by a servo limit, an obstacle or a weak supply?)")
 
 
 def cmd_move(args: argparse.Namespace) -> int:

@@ -25,6 +25,7 @@ import numpy as np
 
 from drivers.bus import DynamixelBus
 from drivers.control_table import Register
+from drivers.errors import HardwareAlertError
 from drivers.joints import JointMapping
 from robokin.errors import RobokinError
 from robokin.spec import ArmSpec
@@ -146,7 +147,12 @@ def check_servos(bus: DynamixelBus, spec: ArmSpec, mappings: list[JointMapping],
     changed: list[str] = []
     notes: list[str] = []
     for i, m in enumerate(mappings):
-        s = _state(bus, m)
+        try:
+            s = _state(bus, m)
+        except HardwareAlertError as exc:  # in alarm: torque off still works; moving is refused at torque-on
+            notes.append(f"servo {m.servo_id} is in alarm ({', '.join(exc.conditions) or 'hardware error'}): "
+                         f"'robokin servo {bus.port_name} {m.servo_id} reboot' clears it")
+            continue
         states[m.servo_id] = s
         problems += _problems(spec, i, m, s, float(v_max[i]), ids, bus.port_name)
         want = (expected or {}).get(m.servo_id, {})

@@ -30,7 +30,15 @@ import numpy as np
 
 from drivers.bus import DynamixelBus
 from drivers.control_table import Register, model
-from drivers.errors import CommunicationError, DriverError, HardwareAlertError, PortError, StatusError
+from drivers.errors import (
+    CommunicationError,
+    CorruptReplyError,
+    DriverError,
+    HardwareAlertError,
+    NoReplyError,
+    PortError,
+    StatusError,
+)
 from drivers.joints import JointMapping
 from robokin.arm import Arm, load_arm
 from robokin.calibration import apply_calibration, recorded_frames, resolve_calibration
@@ -53,6 +61,9 @@ DEFAULT_VELOCITY_FRACTION = 0.5
 DEFAULT_TOLERANCE_M = 0.002
 SETTLE_TICKS = 2
 """A joint within this many ticks of its goal has arrived (servos dither by ±1 tick)."""
+MISSED_READS = 3
+"""A servo that misses this many read-backs in a row mid-move has stopped answering (one miss is read again next
+cycle: a loaded host or a noisy cable loses a status packet now and then)."""
 LIMIT_TOLERANCE_TICKS = 1
 """A joint this close outside its configured limits (rounding of ticks) counts as inside."""
 
@@ -96,6 +107,8 @@ class MoveReport:
     stalls: int = 0
     """Cycles longer than two periods (the host stalled); the plan resumed on its own time after each."""
     max_cycle_s: float = 0.0
+    goal_joints: np.ndarray | None = None
+    """Where the plan put the joints (rad / m): compare with ``joints`` to see which one fell short."""
     max_following_error: np.ndarray | None = None
     """Per joint (rad / m), as the monitor measured it (see :class:`robokin.monitor.FollowingMonitor`)."""
     goals: list[np.ndarray] = field(default_factory=list, repr=False)
@@ -198,12 +211,13 @@ class ArmSession:
         self.close()
 
     # ---------------------------------------------------------------------------------------------- state
-    def read_ticks(self, ids: list[int] | None = None) -> dict[int, int]:
+    def read_ticks(self, ids: list[int] | None = None, retries: int | None = None) -> dict[int, int]:
+        """Present Position ticks of ``ids`` (default all); ``retries`` overrides the bus's."""
         ids = self.ids if ids is None else ids
         with self.lock:
             if self.bus.protocol == 2:
-                return self.bus.sync_read(Register.PRESENT_POSITION, ids)
-            return {sid: self.bus.read(sid, Register.PRESENT_POSITION) for sid in ids}
+                return self.bus.sync_read(Register.PRESENT_POSITION, ids, retries=retries)
+            return {sid: self.bus.read(sid, Register.PRESENT_POSITION, retries=retries) for sid in ids}
 
     def _joints_of(self, ticks: dict[int, int]) -> np.ndarray:
         return np.array([m.from_ticks(ticks[m.servo_id]) for m in self.mappings])
@@ -398,6 +412,7 @@ class ArmSession:
         q0 = traj.q[0]
         sent: list[np.ndarray] = []
         fault: _Fault | None = None
+        misses = [0]
         stalls, max_cycle = 0, 0.0
         t_first = t_sent = time.perf_counter()
         first_motion = t_first - t_start
@@ -426,7 +441,7 @@ class ArmSession:
             sent.append(step.q)
             monitor.sent(step.q)
             if fault is None:
-                fault = self._watch(monitor)
+                fault = self._watch(monitor, misses)
                 if fault is not None:
                     clock.stop()
             if progress is not None:
@@ -448,20 +463,33 @@ class ArmSession:
                           duration_s=time.perf_counter() - t_start, target_m=a.target_m, cycles=len(sent),
                           achieved_rate_hz=(len(sent) - 1) / elapsed if elapsed > 0 else 0.0, rate_hz=rate_hz,
                           first_motion_s=first_motion, orientation_error_rad=a.orientation_error_rad,
-                          stalls=stalls, max_cycle_s=max_cycle, max_following_error=monitor.max_lag.copy(),
+                          stalls=stalls, max_cycle_s=max_cycle, goal_joints=traj.q[-1].copy(),
+                          max_following_error=monitor.max_lag.copy(),
                           goals=sent)
 
-    def _watch(self, monitor: FollowingMonitor) -> _Fault | None:
-        """Read back once; a fault (lost or alerting servo, a joint that does not follow) or None."""
+    def _watch(self, monitor: FollowingMonitor, misses: list[int]) -> _Fault | None:
+        """Read back once (no retry: the next cycle reads again); a fault — a servo silent for
+        :data:`MISSED_READS` cycles in a row or alerting, a joint that does not follow — or None."""
         try:
-            ticks = self.read_ticks()
+            ticks = self.read_ticks(retries=0)
+            misses[0] = 0
+        except (NoReplyError, CorruptReplyError) as exc:
+            misses[0] += 1
+            if misses[0] < MISSED_READS:
+                return None
+            return self._comm_fault(exc)
         except (CommunicationError, HardwareAlertError) as exc:
-            sid = getattr(exc, "servo_id", None)
-            what = "stopped answering" if isinstance(exc, CommunicationError) else "raised a hardware alert"
-            hint = (f"check its power and cable, then 'robokin servo {self.bus.port_name} {sid} reboot'"
-                    if sid is not None else "check the bus")
-            return _Fault(f"servo {sid} {what} mid-move ({exc}); the other joints decelerated and hold; {hint}",
-                          sid)
+            return self._comm_fault(exc)
+        return self._follow_error(monitor, ticks)
+
+    def _comm_fault(self, exc: DriverError) -> _Fault:
+        sid = getattr(exc, "servo_id", None)
+        what = "stopped answering" if isinstance(exc, CommunicationError) else "raised a hardware alert"
+        hint = (f"check its power and cable, then 'robokin servo {self.bus.port_name} {sid} reboot'"
+                if sid is not None else "check the bus")
+        return _Fault(f"servo {sid} {what} mid-move ({exc}); the other joints decelerated and hold; {hint}", sid)
+
+    def _follow_error(self, monitor: FollowingMonitor, ticks: dict[int, int]) -> _Fault | None:
         q = self._joints_of(ticks)
         self.last_joints, self.last_read_s = q, time.monotonic()
         lag = monitor.check(q)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -19,7 +20,11 @@ import pytest
 import robokin
 from drivers.bus import DynamixelBus
 from drivers.control_table import Register
+from drivers.sim.bus import Clock
+from drivers.sim.pty_server import PtyServer
 from robokin.session import joint_limits, joint_mappings
+from robokin.simulated import Hand, sim_bus_for
+from tests.bus_helpers import packet_handler, sdk_port
 from tests.conftest import CONFIGS, ROOT
 from tests.motion_checks import TICK_RAD, rounding_allowance, trace_goal_stream, windowed
 from tests.test_cli_bus import sim_bus_process
@@ -132,3 +137,93 @@ def test_home_refuses_a_bad_rate(rate, capsys):
     assert run(["home", str(OMX), "--sim", "--rate", rate]) == 2
     err = capsys.readouterr().err
     assert "--rate must be a number > 0" in err and len(err.strip().splitlines()) == 1
+
+
+# ---------------------------------------------------------------------------------------------- hand, torque
+def robokin_cli(*argv: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "robokin", *argv], cwd=ROOT, capture_output=True, text=True,
+                          timeout=GUARD_S)
+
+
+@contextmanager
+def served_with_hand(tmp_path, *extra: str) -> Iterator[tuple[Path, str, Hand]]:
+    link, trace, hand = str(tmp_path / "omx"), tmp_path / "trace.jsonl", str(tmp_path / "hand")
+    with sim_bus_process(link, "--trace", str(trace), "--hand", hand, *extra):
+        yield trace, link, Hand(hand)
+
+
+def test_torque_on_after_the_hand_moved_joints_holds_them_where_they_are(tmp_path):
+    with served_with_hand(tmp_path) as (trace, link, hand):
+        assert hand.pose([30, -20, 10, 5]).held == ()
+        with DynamixelBus(link) as bus:
+            present = bus.sync_read(Register.PRESENT_POSITION, [11, 12, 13, 14])
+        r = robokin_cli("torque", "on", str(OMX), "--port", link)
+        assert r.returncode == 0, r.stderr
+        with DynamixelBus(link) as bus:
+            assert bus.sync_read(Register.GOAL_POSITION, [11, 12, 13, 14]) == present
+            assert [bus.read(i, Register.TORQUE_ENABLE) for i in (11, 12, 13, 14)] == [1, 1, 1, 1]
+        recs = load_trace(trace)
+        goal_writes = [k for k, r in enumerate(recs) if r["inst"] == "WRITE" and r["address"] == 116]
+        torque_writes = [k for k, r in enumerate(recs) if r["inst"] == "WRITE" and r["address"] == 64
+                         and 1 in r["values"].values()]
+        assert len(goal_writes) == 4 and max(goal_writes) < min(torque_writes)  # Goal = Present before torque
+        assert hand.pose([0, 0, 0, 0]).held == (11, 12, 13, 14)  # now they resist the hand
+
+
+def test_torque_on_beyond_a_servo_limit_is_refused_and_nothing_moves(tmp_path):
+    with served_with_hand(tmp_path) as (trace, link, hand):
+        hand.pose([0, 0, 60, 0])  # elbow: 60 deg is tick 2731
+        assert robokin_cli("servo", link, "13", "set", "max_position_limit", "2700").returncode == 0
+        r = robokin_cli("torque", "on", str(OMX), "--port", link)
+        assert r.returncode == 1 and "Traceback" not in r.stderr
+        assert len(problem_lines(r.stderr)) == 1
+        assert "elbow" in r.stderr and ("max_position_limit 2700" in r.stderr or "tick 2731" in r.stderr)
+        with DynamixelBus(link) as bus:
+            assert [bus.read(i, Register.TORQUE_ENABLE) for i in (11, 12, 13, 14)] == [0, 0, 0, 0]
+
+
+def test_a_move_from_beyond_the_configured_limits_comes_inside_smoothly(tmp_path):
+    limit_deg = float(robokin.load_arm(OMX).upper[3] * 180 / np.pi)
+    with served_with_hand(tmp_path) as (trace, link, hand):
+        hand.pose([0, 0, 0, limit_deg + 15])  # the hand may put a joint where the config does not allow
+        with DynamixelBus(link) as bus:
+            start = bus.read(14, Register.PRESENT_POSITION)
+        r = robokin_cli("move", str(OMX), "200", "0", "100", "--port", link, "--json")
+        assert r.returncode == 0, r.stderr
+        t, q = assert_stream_within_limits(trace)
+        assert mappings()[3].to_ticks(q[0, 3], clamp=False) == start  # the first goal is where it stood
+
+
+def test_a_blocked_joint_stops_the_move_in_one_line_and_the_others_hold(tmp_path):
+    with served_with_hand(tmp_path, "--faults", "block=12@0") as (trace, link, _):
+        r = robokin_cli("move", str(OMX), "100", "0", "250", "--port", link)  # the shoulder must turn 64 deg
+        assert r.returncode == 1 and "Traceback" not in r.stderr and len(problem_lines(r.stderr)) == 1
+        assert "joint 'shoulder' (servo 12) lags its trajectory" in r.stderr
+        t, q = trace_goal_stream(load_trace(trace), mappings())
+        v, a = windowed(t, q[:, [0, 2, 3]])  # the others decelerated inside their limits
+        dv, da = rounding_allowance()
+        v_max, a_max = limits()
+        assert np.all(v <= v_max[[0, 2, 3]] * 1.05 + dv) and np.all(a <= a_max[[0, 2, 3]] * 1.1 + da)
+
+
+def test_torque_off_reaches_every_servo_when_one_is_in_alarm(tmp_path):
+    """The simulated bus in this process (so the test can trip servo 12 once torque is on), the CLI in another."""
+    sim = sim_bus_for(robokin.load_arm_spec(OMX), clock=Clock(1.0))
+    link = str(tmp_path / "omx")
+    server = PtyServer(sim, link)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        r = robokin_cli("torque", "on", str(OMX), "--port", link)
+        assert r.returncode == 0, r.stderr
+        sim.servo(12).trip()  # overload: torque drops, every status packet now carries the alert bit
+        r = robokin_cli("torque", "off", str(OMX), "--port", link)
+        assert r.returncode == 0, r.stderr
+        ph = packet_handler(2)
+        with sdk_port(link) as port:
+            assert [ph.read1ByteTxRx(port, i, 64)[0] for i in (11, 12, 13, 14)] == [0, 0, 0, 0]
+            assert ph.read1ByteTxRx(port, 12, 70)[0] == 0x20  # still latched: reboot clears it
+    finally:
+        server.stop()
+        thread.join(timeout=2)
+        server.close()
