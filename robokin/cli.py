@@ -20,6 +20,7 @@ from drivers.errors import DriverError
 from robokin import __version__
 from robokin.arm import Arm, load_arm
 from robokin.cli_bus import BusCliError, add_bus_verbs, exit_code
+from robokin.cli_doctor import add_doctor_verbs
 from robokin.cli_kincal import add_kincal_verbs
 from robokin.cli_move import MoveCliError, add_move_verbs
 from robokin.console import console
@@ -335,6 +336,7 @@ def build_parser() -> _Parser:
     add_move_verbs(sub)
     add_bus_verbs(sub)
     add_kincal_verbs(sub)
+    add_doctor_verbs(sub)
     return p
 
 
