@@ -72,7 +72,7 @@ def read_latency_timer_ms(port: str, sysfs_root: str | os.PathLike | None = None
 
 def latency_fix(tty: str) -> str:
     """The commands that set ``tty``'s latency timer to 1 ms now, and on every plug-in."""
-    return (f"echo 1 | sudo tee {latency_timer_path(tty, SYSFS_ROOT)}; to keep it: "
+    return (f"echo 1 | sudo tee {latency_timer_path(tty, '/sys')}; to keep it: "
             f"echo '{UDEV_RULE}' | sudo tee {UDEV_RULE_FILE} && sudo udevadm control --reload-rules")
 
 

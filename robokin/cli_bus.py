@@ -15,6 +15,7 @@ from drivers.bus import DynamixelBus
 from drivers.control_table import Register
 from drivers.errors import DriverError, RegisterError
 from robokin.console import console
+from robokin.doctor import warn_high_latency_once
 
 
 class BusCliError(Exception):
@@ -32,6 +33,7 @@ def _emit(obj: Any) -> None:
 # ---------------------------------------------------------------------------------------------- scan
 def cmd_scan(args: argparse.Namespace) -> int:
     con = console(stderr=True)
+    warn_high_latency_once(args.port)
     with DynamixelBus(args.port, baudrate=args.baudrate, protocol=args.protocol) as bus:
         def progress(rate: int) -> None:
             if not args.json:

@@ -12,6 +12,7 @@ import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from robokin.console import console
+from robokin.doctor import warn_high_latency_once
 from robokin.session import (
     DEFAULT_RATE_HZ,
     DEFAULT_TOLERANCE_M,
@@ -43,7 +44,11 @@ def _r(v: float) -> float:
 def _session(args: argparse.Namespace) -> ArmSession:
     if args.sim and args.port:
         raise MoveCliError("give either --port PATH or --sim, not both", 2)
-    return connect(args.config, port=args.port, sim=args.sim, baudrate=args.baudrate)
+    if not args.sim:
+        warn_high_latency_once(args.port)
+    session = connect(args.config, port=args.port, sim=args.sim, baudrate=args.baudrate)
+    warn_high_latency_once(session.bus.port_name)  # the config's bus.port; once per process
+    return session
 
 
 def _units(session: ArmSession) -> tuple[float, float, str, str]:

@@ -245,9 +245,9 @@ def scan_rates(protocol: int, baudrate: int | None, all_baudrates: bool) -> list
 
 
 def diagnose(port: str, *, protocol: int = 2, rates: Sequence[int] = SCAN_BAUDRATES, sysfs_root: str | None = None,
-             progress: Callable[[str], None] | None = None) -> Report:
-    """Check the port, scan ``rates`` and read every servo found. Raises :class:`PortMissingError`; a port that
-    exists but cannot be opened is a finding, not an error."""
+             ids: Sequence[int] | None = None, progress: Callable[[str], None] | None = None) -> Report:
+    """Check the port, scan ``rates`` and read every servo found (on Protocol 1.0, pinging only ``ids`` if
+    given). Raises :class:`PortMissingError`; a port that exists but cannot be opened is a finding."""
     desc, info, findings = check_port(port, sysfs_root)
     findings += check_latency(info)
     report = Report(desc, info.latency_timer_ms, protocol, list(rates), findings=findings)
@@ -257,7 +257,7 @@ def diagnose(port: str, *, protocol: int = 2, rates: Sequence[int] = SCAN_BAUDRA
 
     try:
         with DiagnosticBus(port, baudrate=rates[0], protocol=protocol) as bus:
-            hits = _scan_each(bus, rates, progress)
+            hits = _scan_each(bus, rates, ids, progress)
             report.findings += check_scan(hits, rates, protocol)
             for hit in hits:
                 if progress:
@@ -273,14 +273,15 @@ def diagnose(port: str, *, protocol: int = 2, rates: Sequence[int] = SCAN_BAUDRA
     return report
 
 
-def _scan_each(bus: DiagnosticBus, rates: Sequence[int], progress: Callable[[str], None] | None) -> list[ScanHit]:
+def _scan_each(bus: DiagnosticBus, rates: Sequence[int], ids: Sequence[int] | None,
+               progress: Callable[[str], None] | None) -> list[ScanHit]:
     hits: list[ScanHit] = []
     for rate in rates:
         if progress:
             progress(f"scanning at {rate} bit/s, protocol {bus.protocol}")
         if bus.baudrate != rate:
             bus.set_baudrate(rate)
-        hits += bus.scan(all_baudrates=False)
+        hits += bus.scan(ids=ids, all_baudrates=False)
     return hits
 
 
