@@ -21,6 +21,7 @@ from drivers.health import DiagnosticBus, ServoHealth
 from drivers.usb import (
     LATENCY_OK_MS,
     AdapterInfo,
+    PortAccess,
     PortKind,
     describe_adapter,
     is_url,
@@ -91,16 +92,22 @@ def check_port(port: str, sysfs_root: str | None = None) -> tuple[dict[str, Any]
     desc.update({"user": acc.user, "can_open": acc.can_open, "group": acc.group, "mode": acc.mode,
                  "in_group": acc.in_group})
     where = f"port {port}" + (f" -> {info.real_path}" if info.real_path != port else "") + f" ({info.kind.value})"
+    return desc, info, [access_finding(where, acc, info.real_path or port)]
+
+
+def access_finding(where: str, acc: PortAccess, device: str) -> Finding:
+    """ok if this process may read and write the device; else the group to join (or to log in again for)."""
     if acc.can_open:
-        return desc, info, [Finding(Level.OK, f"{where}: {acc.user} may read and write it "
-                                              f"({acc.mode}, group {acc.group})")]
+        return Finding(Level.OK, f"{where}: {acc.user} may read and write it ({acc.mode}, group {acc.group})")
     if acc.group_pending:
         fix = f"log out and in again (or run 'newgrp {acc.group}'): {acc.user} is in {acc.group}, this login " \
               "is not yet"
+    elif acc.in_group:
+        fix = f"sudo chmod g+rw {device} (until it is plugged in again; a udev rule with MODE=\"0660\" keeps it)"
     else:
         fix = f"sudo usermod -aG {acc.group} $USER, then log out and in again"
-    return desc, info, [Finding(Level.FAIL, f"{where}: {acc.user} may not open it ({acc.mode}, group "
-                                            f"{acc.group}, which {acc.user} is not in)", fix)]
+    why = f"which {acc.user} is not in" if not acc.in_group else "which lacks read/write permission"
+    return Finding(Level.FAIL, f"{where}: {acc.user} may not open it ({acc.mode}, group {acc.group}, {why})", fix)
 
 
 def check_latency(info: AdapterInfo) -> list[Finding]:

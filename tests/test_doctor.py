@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import pwd
 
 import dynamixel_sdk as sdk
 import pytest
@@ -12,8 +13,8 @@ import pytest
 import drivers.usb
 import robokin.doctor
 from drivers.control_table import Register
-from drivers.usb import PortKind, describe_adapter, read_latency_timer_ms
-from robokin.doctor import Level, check_latency, diagnose, latency_warning
+from drivers.usb import PortAccess, PortKind, describe_adapter, port_access, read_latency_timer_ms
+from robokin.doctor import Level, access_finding, check_latency, diagnose, latency_warning
 from tests.bus_helpers import make_servos, sim_url
 from tests.conftest import CONFIGS
 from tests.test_cli_bus import cli, sim_bus_process
@@ -247,3 +248,22 @@ def test_no_latency_warning_on_a_pty_or_the_simulator(capsys, tmp_path, monkeypa
     with sim_bus_process(link):
         code, _, err = cli(capsys, "scan", "--port", link, "--json")
     assert code == 0 and "latency" not in err and not robokin.doctor._latency_warned
+
+
+@pytest.mark.parametrize(("acc", "level", "fix"), [
+    (PortAccess("ann", True, "dialout", "crw-rw----", True, False), Level.OK, ""),
+    (PortAccess("ann", False, "dialout", "crw-rw----", False, False), Level.FAIL,
+     "sudo usermod -aG dialout $USER, then log out and in again"),
+    (PortAccess("ann", False, "uucp", "crw-rw----", False, True), Level.FAIL, "log out and in again"),
+    (PortAccess("ann", False, "dialout", "crw-------", True, False), Level.FAIL, "sudo chmod g+rw /dev/ttyUSB0"),
+])
+def test_permission_findings_name_the_group_and_the_fix(acc, level, fix):
+    f = access_finding("port /dev/ttyUSB0", acc, "/dev/ttyUSB0")
+    assert f.level is level and f.fix.startswith(fix) and acc.group in f.what and acc.mode in f.what
+
+
+def test_a_pty_this_user_made_is_one_this_user_may_open(tmp_path):
+    link = str(tmp_path / "omx")
+    with sim_bus_process(link):  # sim-bus runs as this user, who owns the pty it opens
+        acc = port_access(link)
+    assert acc.can_open and acc.mode.startswith("crw") and acc.user == pwd.getpwuid(os.geteuid())[0]
