@@ -139,9 +139,13 @@ def check_scan(hits: Sequence[ScanHit], rates: Sequence[int], protocol: int) -> 
     out = [Finding(Level.OK, f"servos at {', '.join(map(str, found))} bit/s (protocol {protocol}; scanned "
                              f"{scanned})")]
     if len(found) > 1:
-        out.append(Finding(Level.WARN, f"servos answer at {len(found)} baud rates ({', '.join(map(str, found))}): "
-                                       "one bus needs one rate",
-                           "robokin servo PORT ID set baud_rate VALUE for the odd ones (see the e-manual's table)"))
+        counts = {rate: [h.id for h in hits if h.baudrate == rate] for rate in found}
+        main = max(found, key=lambda r: len(counts[r]))
+        odd = "; ".join(f"{', '.join(map(str, ids))} at {rate}" for rate, ids in counts.items() if rate != main)
+        out.append(Finding(Level.WARN, f"servos answer at {len(found)} baud rates: most at {main}, {odd} bit/s; "
+                                       "one bus runs at one rate",
+                           f"robokin servo PORT ID --baudrate OLD set baud_rate VALUE for each odd one, VALUE "
+                           f"meaning {main} bit/s in its e-manual's Baud Rate table (torque off first)"))
     return out
 
 

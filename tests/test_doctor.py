@@ -267,3 +267,15 @@ def test_a_pty_this_user_made_is_one_this_user_may_open(tmp_path):
     with sim_bus_process(link):  # sim-bus runs as this user, who owns the pty it opens
         acc = port_access(link)
     assert acc.can_open and acc.mode.startswith("crw") and acc.user == pwd.getpwuid(os.geteuid())[0]
+
+
+def test_servos_split_over_two_baud_rates_are_a_warning_naming_the_odd_ones(capsys):
+    servos = make_servos("XM430-W350", (1, 2)) + make_servos("XL430-W250", (7,), baudrate=57600)
+    for s in servos:
+        s.set(Register.RETURN_DELAY_TIME, 0)
+    with sim_url(servos) as (_sim, url):
+        report = diagnose(url, rates=[1_000_000, 57600])
+    assert report.baudrates_found == [1_000_000, 57600]
+    assert {s.id: s.baudrate for s in report.servos} == {1: 1_000_000, 2: 1_000_000, 7: 57600}
+    [problem] = report.problems
+    assert problem.level is Level.WARN and "most at 1000000, 7 at 57600 bit/s" in problem.what
