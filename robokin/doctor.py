@@ -155,12 +155,14 @@ def check_servo(h: ServoHealth, port: str) -> list[Finding]:
     name = f"servo {sid}"
     parts = [f"{h.model} (model {h.model_number})", f"firmware {h.firmware}"]
     if h.voltage_v is not None:
-        parts.append(f"{h.voltage_v:.1f} V")
+        lim = f" (limits {h.voltage_limits_v[0]:.1f}–{h.voltage_limits_v[1]:.1f} V)" if h.voltage_limits_v else ""
+        parts.append(f"{h.voltage_v:.1f} V{lim}")
     if h.temperature_c is not None:
-        parts.append(f"{h.temperature_c} °C")
+        lim = f" (limit {h.temperature_limit_c} °C)" if h.temperature_limit_c is not None else ""
+        parts.append(f"{h.temperature_c} °C{lim}")
     if h.torque is not None:
         parts.append(f"torque {'on' if h.torque else 'off'}")
-    out = [Finding(Level.OK, f"{name}: {', '.join(parts)} at {h.baudrate} bit/s")]
+    out = [Finding(Level.OK, f"{name} at {h.baudrate} bit/s: {', '.join(parts)}")]
     if h.model == "unknown":
         out.append(Finding(Level.WARN, f"{name}: model number {h.model_number} has no control table here; only "
                                        "PING was checked", "use a supported model (robokin servo --help)"))
@@ -170,9 +172,8 @@ def check_servo(h: ServoHealth, port: str) -> list[Finding]:
                                        "Return Level 0?)",
                            f"robokin servo {port} {sid} set status_return_level 2"))
     if h.return_delay_time_us:
-        out.append(Finding(Level.WARN, f"{name}: Return Delay Time {h.return_delay_time_us} µs: every reply "
-                                       f"waits that long ({h.return_delay_time_us / 1000:.2f} ms a servo in each "
-                                       "read-back)",
+        out.append(Finding(Level.WARN, f"{name}: Return Delay Time {h.return_delay_time_us} µs: each of its "
+                                       f"replies comes {h.return_delay_time_us} µs late, in every read-back cycle",
                            f"robokin servo {port} {sid} set return_delay_time 0 (torque off first; robokin move "
                            "also sets it)"))
     if h.status_return_level is not None and h.status_return_level != 2:
