@@ -77,8 +77,8 @@ def latency_fix(tty: str) -> str:
 
 
 def read_back_cap_hz(latency_ms: int) -> float:
-    """Rough ceiling on read-back cycles per second that a latency timer of ``latency_ms`` allows (a request
-    and its reply each wait up to one timer period)."""
+    """A rough ceiling on read-back cycles per second under a latency timer of ``latency_ms``: two timer
+    periods a cycle, the rule of thumb behind the usual "16 ms → ~30 Hz" (an estimate, not a measurement)."""
     return 1000.0 / (2 * max(latency_ms, 1))
 
 

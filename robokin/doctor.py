@@ -86,7 +86,8 @@ def check_port(port: str, sysfs_root: str | None = None) -> tuple[dict[str, Any]
         desc.update({"user": None, "can_open": None, "group": None, "mode": None, "in_group": None})
         return desc, info, [Finding(Level.OK, f"port {port}: a pyserial URL (no device permissions to check)")]
     if info.kind is PortKind.OTHER or not stat.S_ISCHR(os.stat(port).st_mode):
-        raise PortMissingError(f"{port} ({info.real_path}) is not a serial device; give the adapter's "
+        real = f" ({info.real_path})" if info.real_path != port else ""
+        raise PortMissingError(f"{port}{real} is not a serial device; give the adapter's "
                                "/dev/ttyUSB*, /dev/ttyACM* or /dev/serial/by-id/… path", 2)
     acc = port_access(port)
     desc.update({"user": acc.user, "can_open": acc.can_open, "group": acc.group, "mode": acc.mode,
@@ -122,7 +123,7 @@ def check_latency(info: AdapterInfo) -> list[Finding]:
     if ms <= LATENCY_OK_MS:
         return [Finding(Level.OK, f"latency timer: {ms} ms on {info.tty}")]
     return [Finding(Level.WARN, f"latency timer: {ms} ms on {info.tty} caps read-back near "
-                                f"{read_back_cap_hz(ms):.0f} Hz (1 ms allows ~{read_back_cap_hz(1):.0f} Hz)",
+                                f"{read_back_cap_hz(ms):.0f} Hz; 1 ms is what a streaming arm wants",
                     latency_fix(info.tty or "ttyUSB0"))]
 
 
