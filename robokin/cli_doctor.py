@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import textwrap
 from typing import Any
 
 from rich.markup import escape
@@ -44,30 +45,35 @@ def cmd_doctor(args: argparse.Namespace) -> int:
     con = console()
     con.print(f"[bold]robokin doctor[/bold] {escape(args.port)}")
     for f in report.findings:
-        con.print(f"  {_TAGS[f.level]}  {escape(f.what)}")
+        con.print(f"  {_TAGS[f.level]}  {escape(f.what)}", soft_wrap=True)
         if f.fix:
-            con.print(f"        fix: {escape(f.fix)}")
+            con.print(f"        fix: {escape(f.fix)}", soft_wrap=True)
     n = len(report.problems)
     con.print("nothing to fix" if not n else f"{n} thing{'s' if n > 1 else ''} to fix")
     return report.exit_code
+
+
+_DESCRIPTION = (
+    "Check everything between this machine and the servos on a port, and say how to fix what is wrong: the port "
+    "exists and this user may open it (group dialout), the USB adapter's latency timer (FTDI's Linux default of "
+    "16 ms caps read-back near 30 Hz), the baud rates servos answer at, and per servo: model, firmware, Return "
+    "Delay Time, Status Return Level, input voltage against its limits, temperature against its limit, Hardware "
+    "Error Status (decoded, with the reboot that clears it) and torque. Nothing is written to any servo.")
+_EPILOG = (
+    "Scans every common baud rate on Protocol 2.0 (a broadcast ping each, ~10 s in all); on 1.0 only 1000000 "
+    "bit/s (id by id is slow) unless --all-baudrates. Exit codes: 0 nothing to fix, 1 something to fix (or the "
+    "port does not exist), 2 bad input (e.g. PATH is not a serial device).")
+_EXAMPLES = """Examples:
+  robokin doctor --port /dev/ttyUSB0
+  robokin doctor --port /dev/ttyUSB0 --baudrate 57600 --json
+  robokin doctor --port /dev/ttyUSB0 --protocol 1 --all-baudrates"""
 
 
 def add_doctor_verbs(sub: Any) -> None:
     """Register ``doctor`` on the main parser's subparsers."""
     d = sub.add_parser(
         "doctor", help="check a port and its servos: permissions, latency timer, baud rates, servo health",
-        description="Check everything between this machine and the servos on a port, and say how to fix what "
-                    "is wrong: the port exists and this user may open it (group dialout), the USB adapter's "
-                    "latency timer (FTDI's Linux default of 16 ms caps read-back near 30 Hz), the baud rates "
-                    "servos answer at, and per servo: model, firmware, Return Delay Time, Status Return Level, "
-                    "input voltage against its limits, temperature against its limit, Hardware Error Status "
-                    "(decoded, with the reboot that clears it) and torque. Nothing is written to any servo.",
-        epilog="Scans every common baud rate on Protocol 2.0 (a broadcast ping each, ~10 s in all); on 1.0 only "
-               "1000000 bit/s (id by id is slow) unless --all-baudrates. Exit codes: 0 nothing to fix, 1 something "
-               "to fix (or the port does not exist), 2 bad input (e.g. PATH is not a serial device).\n"
-               "Examples:\n  robokin doctor --port /dev/ttyUSB0\n"
-               "  robokin doctor --port /dev/ttyUSB0 --baudrate 57600 --json\n"
-               "  robokin doctor --port /dev/ttyUSB0 --protocol 1 --all-baudrates",
+        description=textwrap.fill(_DESCRIPTION, 100), epilog=textwrap.fill(_EPILOG, 100) + "\n\n" + _EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter)
     d.add_argument("--port", required=True, metavar="PATH", help="serial device, sim-bus link or pyserial URL")
     rate = d.add_mutually_exclusive_group()

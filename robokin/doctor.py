@@ -29,6 +29,7 @@ from drivers.usb import (
     port_access,
     read_back_cap_hz,
 )
+from robokin.errors import RobokinError
 
 TEMPERATURE_MARGIN_C = 10
 """A servo this close to its Temperature Limit is warned about."""
@@ -61,7 +62,7 @@ class Finding:
         return {"level": self.level.value, "what": self.what, "fix": self.fix}
 
 
-class PortMissingError(Exception):
+class PortMissingError(RobokinError):
     """The port path does not exist (``code`` 1) or is not a device (``code`` 2)."""
 
     def __init__(self, message: str, code: int) -> None:

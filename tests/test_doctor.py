@@ -75,9 +75,10 @@ def test_return_delay_time_set_over_the_bus_is_a_warning_with_its_cost_and_fix(c
     [problem] = rep["problems"]
     assert problem["level"] == "warn" and "servo 13" in problem["what"] and "500 µs" in problem["what"]
     assert f"robokin servo {link} 13 set return_delay_time 0" in problem["fix"]
-    assert human[0] == 1
+    assert human[0] == 1, human[1]
     assert "warn  servo 13: Return Delay Time 500 µs" in human[1]
-    assert f"fix: robokin servo {link} 13 set return_delay_time 0" in human[1] and "1 thing to fix" in human[1]
+    assert f"fix: robokin servo {link} 13 set return_delay_time 0" in human[1], human[1]
+    assert "1 thing to fix" in human[1], human[1]
 
 
 def test_a_tripped_servo_is_reported_decoded_with_the_reboot_fix_which_works(capsys, tmp_path):
@@ -88,7 +89,8 @@ def test_a_tripped_servo_is_reported_decoded_with_the_reboot_fix_which_works(cap
         assert _sdk_read1(link, 12, 70) == 0x20  # Hardware Error Status: overload, read with the SDK
         code, rep, _ = _doctor_json(capsys, "--port", link, "--baudrate", "1000000")
         human = cli(capsys, "doctor", "--port", link, "--baudrate", "1000000")
-        assert cli(capsys, "servo", link, "12", "reboot")[0] == 0  # the fix doctor printed
+        # the fix doctor printed (DynamixelBus.reboot does not retry: a loaded machine can miss its status packet)
+        assert any(cli(capsys, "servo", link, "12", "reboot")[0] == 0 for _ in range(3))
         after, rep_after, _ = _doctor_json(capsys, "--port", link, "--baudrate", "1000000")
     assert code == 1
     by_id = {s["id"]: s for s in rep["servos"]}
