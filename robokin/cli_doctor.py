@@ -12,7 +12,7 @@ from rich.markup import escape
 
 from robokin.cli_bus import BusCliError
 from robokin.console import console
-from robokin.doctor import Level, PortMissingError, diagnose, scan_rates
+from robokin.doctor import BadPortError, Level, diagnose, scan_rates
 
 _TAGS = {Level.OK: "[green] ok [/green]", Level.WARN: "[yellow]warn[/yellow]", Level.FAIL: "[red]FAIL[/red]"}
 
@@ -37,7 +37,7 @@ def cmd_doctor(args: argparse.Namespace) -> int:
 
     try:
         report = diagnose(args.port, protocol=args.protocol, rates=rates, progress=progress)
-    except PortMissingError as exc:
+    except BadPortError as exc:
         raise BusCliError(str(exc), exc.code) from None
     if args.json:
         sys.stdout.write(json.dumps(report.as_dict(), indent=2) + "\n")

@@ -62,8 +62,8 @@ class Finding:
         return {"level": self.level.value, "what": self.what, "fix": self.fix}
 
 
-class PortMissingError(RobokinError):
-    """The port path does not exist (``code`` 1) or is not a device (``code`` 2)."""
+class BadPortError(RobokinError):
+    """The port path does not exist (``code`` 1), or is not a serial device or a known URL (``code`` 2)."""
 
     def __init__(self, message: str, code: int) -> None:
         super().__init__(message)
@@ -73,12 +73,12 @@ class PortMissingError(RobokinError):
 # ---------------------------------------------------------------------------------------------- the port
 def check_port(port: str, sysfs_root: str | None = None) -> tuple[dict[str, Any], AdapterInfo, list[Finding]]:
     """The port's description (for JSON), its adapter and the findings on existence and permissions.
-    Raises :class:`PortMissingError` for a path that does not exist or is no device."""
+    Raises :class:`BadPortError` for a path that does not exist or is no device."""
     if not is_url(port) and not os.path.lexists(port):
-        raise PortMissingError(f"{port} does not exist; is the adapter plugged in? (ls /dev/ttyUSB* /dev/ttyACM* "
+        raise BadPortError(f"{port} does not exist; is the adapter plugged in? (ls /dev/ttyUSB* /dev/ttyACM* "
                                "/dev/serial/by-id/)", 1)
     if not is_url(port) and not os.path.exists(port):
-        raise PortMissingError(f"{port} is a dangling link to {os.path.realpath(port)}; is the adapter (or "
+        raise BadPortError(f"{port} is a dangling link to {os.path.realpath(port)}; is the adapter (or "
                                "sim-bus) still there?", 1)
     info = describe_adapter(port, sysfs_root)
     desc: dict[str, Any] = {"path": port, "real_path": info.real_path, "tty": info.tty, "kind": info.kind.value,
@@ -88,7 +88,7 @@ def check_port(port: str, sysfs_root: str | None = None) -> tuple[dict[str, Any]
         return desc, info, [Finding(Level.OK, f"port {port}: a pyserial URL (no device permissions to check)")]
     if info.kind is PortKind.OTHER or not stat.S_ISCHR(os.stat(port).st_mode):
         real = f" ({info.real_path})" if info.real_path != port else ""
-        raise PortMissingError(f"{port}{real} is not a serial device; give the adapter's "
+        raise BadPortError(f"{port}{real} is not a serial device; give the adapter's "
                                "/dev/ttyUSB*, /dev/ttyACM* or /dev/serial/by-id/… path", 2)
     acc = port_access(port)
     desc.update({"user": acc.user, "can_open": acc.can_open, "group": acc.group, "mode": acc.mode,
@@ -261,7 +261,7 @@ def scan_rates(protocol: int, baudrate: int | None, all_baudrates: bool) -> list
 def diagnose(port: str, *, protocol: int = 2, rates: Sequence[int] = SCAN_BAUDRATES, sysfs_root: str | None = None,
              ids: Sequence[int] | None = None, progress: Callable[[str], None] | None = None) -> Report:
     """Check the port, scan ``rates`` and read every servo found (on Protocol 1.0, pinging only ``ids`` if
-    given). Raises :class:`PortMissingError`; a port that exists but cannot be opened is a finding."""
+    given). Raises :class:`BadPortError`; a port that exists but cannot be opened is a finding."""
     desc, info, findings = check_port(port, sysfs_root)
     findings += check_latency(info)
     report = Report(desc, info.latency_timer_ms, protocol, list(rates), findings=findings)
@@ -282,8 +282,12 @@ def diagnose(port: str, *, protocol: int = 2, rates: Sequence[int] = SCAN_BAUDRA
                 report.servos.append(health)
                 report.findings += check_servo(health, port)
     except PortError as exc:
-        report.findings.append(Finding(Level.FAIL, str(exc), "is another program (Dynamixel Wizard, a ROS node, "
-                                                            "ModemManager) holding the port?"))
+        report.findings.append(Finding(Level.FAIL, str(exc), "unplug and replug the adapter; check that no other "
+                                                            "program (Dynamixel Wizard, a ROS node, ModemManager) "
+                                                            f"holds it: fuser -v {port}"))
+    except ValueError as exc:  # pyserial: a URL scheme it does not know
+        raise BadPortError(f"{port}: {exc}; give a device path or a pyserial URL (socket://, rfc2217://)", 2) \
+            from None
     return report
 
 

@@ -156,6 +156,7 @@ def test_nothing_answering_is_a_failure_that_says_what_to_try(capsys):
     ("/nonexistent/ttyUSB9", 1, "/nonexistent/ttyUSB9 does not exist; is the adapter plugged in?"),
     ("{file}", 2, "is not a serial device"),
     ("{dangling}", 1, "is a dangling link"),
+    ("nosuch://x", 2, "protocol 'nosuch' not known"),
 ])
 def test_a_missing_or_bad_port_is_one_line(capsys, tmp_path, port, code, needle):
     (tmp_path / "notes.txt").write_text("x")
