@@ -6,6 +6,8 @@ from __future__ import annotations
 import json
 import os
 import pwd
+import time
+from contextlib import contextmanager
 
 import dynamixel_sdk as sdk
 import pytest
@@ -20,6 +22,19 @@ from tests.conftest import CONFIGS
 from tests.test_cli_bus import cli, sim_bus_process
 
 OMX_IDS = [11, 12, 13, 14]
+
+
+@contextmanager
+def sim_bus(link: str, *extra: str):
+    """``robokin sim-bus`` on a pty at ``link``, waiting for it as long as a loaded machine needs (the shared
+    helper gives up waiting after 10 s and yields anyway)."""
+    with sim_bus_process(link, *extra) as proc:
+        deadline = time.monotonic() + 120
+        while not os.path.islink(link):
+            assert proc.poll() is None, proc.stderr.read()
+            assert time.monotonic() < deadline, "sim-bus did not start in 120 s"
+            time.sleep(0.1)
+        yield proc
 
 
 def _sdk_port(link: str) -> sdk.PortHandler:
@@ -46,7 +61,7 @@ def _doctor_json(capsys, *argv):
 # ---------------------------------------------------------------------------------------------- over the pty
 def test_doctor_finds_every_servo_with_its_firmware_at_its_baud_rate_and_says_nothing_to_fix(capsys, tmp_path):
     link = str(tmp_path / "omx")
-    with sim_bus_process(link):
+    with sim_bus(link):
         for sid in OMX_IDS:  # the factory default is 250 (500 µs): a streaming arm wants 0
             assert cli(capsys, "servo", link, str(sid), "set", "return_delay_time", "0")[0] == 0
         firmware = {sid: _sdk_read1(link, sid, 6) for sid in OMX_IDS}
@@ -63,7 +78,7 @@ def test_doctor_finds_every_servo_with_its_firmware_at_its_baud_rate_and_says_no
 
 def test_return_delay_time_set_over_the_bus_is_a_warning_with_its_cost_and_fix(capsys, tmp_path):
     link = str(tmp_path / "omx")
-    with sim_bus_process(link):
+    with sim_bus(link):
         for sid in OMX_IDS:
             value = "250" if sid == 13 else "0"
             assert cli(capsys, "servo", link, str(sid), "set", "return_delay_time", value)[0] == 0
@@ -83,7 +98,7 @@ def test_return_delay_time_set_over_the_bus_is_a_warning_with_its_cost_and_fix(c
 
 def test_a_tripped_servo_is_reported_decoded_with_the_reboot_fix_which_works(capsys, tmp_path):
     link = str(tmp_path / "omx")
-    with sim_bus_process(link, "--faults", "overload=12@0"):
+    with sim_bus(link, "--faults", "overload=12@0"):
         for sid in OMX_IDS:
             cli(capsys, "servo", link, str(sid), "set", "return_delay_time", "0")
         assert _sdk_read1(link, 12, 70) == 0x20  # Hardware Error Status: overload, read with the SDK
@@ -106,7 +121,7 @@ def test_a_tripped_servo_is_reported_decoded_with_the_reboot_fix_which_works(cap
 
 def test_json_shape(capsys, tmp_path):
     link = str(tmp_path / "omx")
-    with sim_bus_process(link):
+    with sim_bus(link):
         code, rep, _ = _doctor_json(capsys, "--port", link, "--baudrate", "1000000")
     assert code == 1  # the factory Return Delay Time
     assert set(rep) == {"port", "latency_timer_ms", "protocol", "baudrates_scanned", "baudrates_found", "servos",
@@ -248,7 +263,7 @@ def test_no_latency_warning_on_a_pty_or_the_simulator(capsys, tmp_path, monkeypa
     code, _, err = cli(capsys, "pose", str(CONFIGS / "openmanipulator_x.yaml"), "--sim")
     assert code == 0 and "latency" not in err
     link = str(tmp_path / "omx")
-    with sim_bus_process(link):
+    with sim_bus(link):
         code, _, err = cli(capsys, "scan", "--port", link, "--json")
     assert code == 0 and "latency" not in err and not robokin.doctor._latency_warned
 
@@ -267,7 +282,7 @@ def test_permission_findings_name_the_group_and_the_fix(acc, level, fix):
 
 def test_a_pty_this_user_made_is_one_this_user_may_open(tmp_path):
     link = str(tmp_path / "omx")
-    with sim_bus_process(link):  # sim-bus runs as this user, who owns the pty it opens
+    with sim_bus(link):  # sim-bus runs as this user, who owns the pty it opens
         acc = port_access(link)
     assert acc.can_open and acc.mode.startswith("crw") and acc.user == pwd.getpwuid(os.geteuid())[0]
 
