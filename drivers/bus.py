@@ -99,7 +99,7 @@ class DynamixelBus:
             port.openPort()
             if not port.setBaudRate(self.baudrate):
                 raise PortError(f"{self.port_name}: baud rate {self.baudrate} is not supported by dynamixel-sdk")
-        except (serial.SerialException, OSError) as exc:
+        except (serial.SerialException, OSError, ValueError) as exc:  # ValueError: an unknown URL scheme
             raise PortError(f"cannot open {self.port_name}: {exc}") from None
         self._port = port
         return self
@@ -439,8 +439,13 @@ class DynamixelBus:
 
     def reboot(self, servo_id: int) -> None:
         """REBOOT: clears a latched hardware error; torque comes back off."""
-        result, error = self._ph.reboot(self._require(), servo_id)
-        self._check(result, error & 0x7F, servo_id, "reboot")
+        port = self._require()
+
+        def once() -> None:
+            result, error = self._ph.reboot(port, servo_id)
+            self._check(result, error & 0x7F, servo_id, "reboot")
+
+        self._retry(once)
 
     def factory_reset(self, servo_id: int, keep_id: bool = True) -> None:
         """FACTORY_RESET (keeping the id by default)."""

@@ -21,6 +21,7 @@ from robokin import __version__
 from robokin.arm import Arm, load_arm
 from robokin.cli_bus import BusCliError, add_bus_verbs, exit_code
 from robokin.cli_calibrate import add_calibrate_verbs
+from robokin.cli_doctor import add_doctor_verbs
 from robokin.cli_kincal import add_kincal_verbs
 from robokin.cli_move import MoveCliError, add_move_verbs
 from robokin.cli_plot import add_plot_verbs
@@ -342,6 +343,7 @@ def build_parser() -> _Parser:
     add_calibrate_verbs(sub)
     add_sim_verbs(sub)
     add_plot_verbs(sub)
+    add_doctor_verbs(sub)
     return p
 
 

@@ -12,6 +12,7 @@ import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from robokin.console import console
+from robokin.doctor import warn_high_latency_once
 from robokin.session import (
     DEFAULT_RATE_HZ,
     DEFAULT_TOLERANCE_M,
@@ -46,8 +47,12 @@ def _session(args: argparse.Namespace) -> ArmSession:
     mounting = getattr(args, "sim_mounting", None)
     if mounting and not args.sim:
         raise MoveCliError("--sim-mounting needs --sim (it mounts the in-process simulated servos)", 2)
-    return connect(args.config, port=args.port, sim=args.sim, baudrate=args.baudrate,
-                   calibration=getattr(args, "calibration", None), sim_mounting=mounting)
+    if not args.sim:
+        warn_high_latency_once(args.port)
+    session = connect(args.config, port=args.port, sim=args.sim, baudrate=args.baudrate,
+                      calibration=getattr(args, "calibration", None), sim_mounting=mounting)
+    warn_high_latency_once(session.bus.port_name)  # the config's bus.port; once per process
+    return session
 
 
 def _say_setup(args: argparse.Namespace, session: ArmSession) -> None:
