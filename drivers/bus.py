@@ -30,6 +30,7 @@ from drivers.errors import (
     HardwareAlertError,
     NoReplyError,
     PortError,
+    PortNameError,
     RegisterError,
     ServoMismatchError,
     StatusError,
@@ -99,7 +100,10 @@ class DynamixelBus:
             port.openPort()
             if not port.setBaudRate(self.baudrate):
                 raise PortError(f"{self.port_name}: baud rate {self.baudrate} is not supported by dynamixel-sdk")
-        except (serial.SerialException, OSError, ValueError) as exc:  # ValueError: an unknown URL scheme
+        except ValueError as exc:  # pyserial: a URL scheme it does not know
+            raise PortNameError(f"cannot open {self.port_name}: {exc}; give a device path or a pyserial URL "
+                                "(socket://, rfc2217://)") from None
+        except (serial.SerialException, OSError) as exc:
             raise PortError(f"cannot open {self.port_name}: {exc}") from None
         self._port = port
         return self

@@ -62,6 +62,10 @@ class PortError(DriverError):
     """The serial port cannot be opened or used."""
 
 
+class PortNameError(PortError):
+    """The port's name is neither a device nor a URL pyserial knows (bad input, not a failing port)."""
+
+
 class StatusError(DriverError):
     """The servo answered with an error code (1–7) in its status packet."""
 

@@ -12,7 +12,7 @@ from rich.table import Table
 
 from drivers.bus import DynamixelBus
 from drivers.control_table import Register
-from drivers.errors import DriverError, RegisterError
+from drivers.errors import DriverError, PortNameError, RegisterError
 from robokin.console import console
 from robokin.doctor import warn_high_latency_once
 
@@ -152,4 +152,4 @@ def _servo_checked(args: argparse.Namespace) -> int:
 
 def exit_code(exc: DriverError) -> int:
     """Bad register names and values are bad input (2); everything else on the bus is a failure (1)."""
-    return 2 if isinstance(exc, RegisterError) else 1
+    return 2 if isinstance(exc, RegisterError | PortNameError) else 1

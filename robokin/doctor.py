@@ -267,7 +267,7 @@ def diagnose(port: str, *, protocol: int = 2, rates: Sequence[int] = SCAN_BAUDRA
     report = Report(desc, info.latency_timer_ms, protocol, list(rates), findings=findings)
     if desc.get("can_open") is False:
         return report
-    from drivers.errors import PortError
+    from drivers.errors import PortError, PortNameError
 
     try:
         with DiagnosticBus(port, baudrate=rates[0], protocol=protocol) as bus:
@@ -281,13 +281,12 @@ def diagnose(port: str, *, protocol: int = 2, rates: Sequence[int] = SCAN_BAUDRA
                 health = bus.health(hit.id, hit.model_number, hit.firmware)
                 report.servos.append(health)
                 report.findings += check_servo(health, port)
+    except PortNameError as exc:
+        raise BadPortError(str(exc), 2) from None
     except PortError as exc:
         report.findings.append(Finding(Level.FAIL, str(exc), "unplug and replug the adapter; check that no other "
                                                             "program (Dynamixel Wizard, a ROS node, ModemManager) "
                                                             f"holds it: fuser -v {port}"))
-    except ValueError as exc:  # pyserial: a URL scheme it does not know
-        raise BadPortError(f"{port}: {exc}; give a device path or a pyserial URL (socket://, rfc2217://)", 2) \
-            from None
     return report
 
 
