@@ -24,10 +24,7 @@ the bus are in :mod:`robokin.calibration_steps`, the command in :mod:`robokin.cl
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
-import tempfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
@@ -40,6 +37,7 @@ from drivers.control_table import ModelSpec, Register, model
 from drivers.errors import DriverError
 from drivers.joints import JointMapping
 from robokin.arm import Arm
+from robokin.atomic import write_text_atomic
 from robokin.errors import ConfigError, RobokinError
 from robokin.spec import DIRECTION_MIN_MOVE_M, DIRECTION_MIN_MOVE_RAD, ArmSpec, JointSpec
 from robokin.yaml_lines import load_with_lines
@@ -225,19 +223,8 @@ def calibration_yaml(cal: Calibration) -> str:
 
 def save_calibration(cal: Calibration, path: str | Path) -> None:
     """Write the file atomically (a temp file in the same folder, then os.replace)."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=str(p.parent))
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(calibration_yaml(cal))
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(path, calibration_yaml(cal))
 
 
 # ------------------------------------------------------------------------------------------------ applying

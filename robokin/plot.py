@@ -15,8 +15,6 @@ mm config; each ``draw_*`` returns the points it drew (in that unit) for the cal
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +25,7 @@ from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from robokin.arm import Arm
+from robokin.atomic import write_bytes_atomic
 from robokin.errors import RobokinError
 from robokin.skeleton import link_points
 from robokin.skin import Skin
@@ -67,13 +66,9 @@ def save_figure(fig: Figure, path: str | Path) -> tuple[int, int]:
     folder = target.parent if str(target.parent) else Path(".")
     if not folder.is_dir():
         raise PlotError(f"{path}: no such folder {str(folder)!r}")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=folder)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format=fmt)
-        os.replace(tmp, target)
+        write_bytes_atomic(target, lambda fh: fig.savefig(fh, format=fmt))
     except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
         raise PlotError(f"{path}: cannot write: {exc.strerror or exc}") from None
     w, h = fig.get_size_inches() * fig.dpi
     return round(w), round(h)
