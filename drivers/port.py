@@ -5,6 +5,7 @@ it; a pyserial URL (``rfc2217://``, ``socket://``, ``loop://``, or ``robokinsim:
 :mod:`drivers.sim.port` has registered its handler) works under the unchanged packet handlers. Nothing here
 imports the simulator.
 
+The SDK's receive loops never call a reply lost while its bytes are waiting (see :meth:`isPacketTimeout`).
 Every operation on the open port turns what the OS or pyserial raises (a vanished USB device, a closed pty, a
 permission change: ``SerialException``, ``OSError``, ``termios.error``) into one :class:`PortError` naming the
 port, so that no such error escapes the drivers as a traceback.
@@ -63,3 +64,10 @@ class URLPortHandler(PortHandler):
 
     def writePort(self, packet):  # noqa: N802
         return self._io("writing", lambda: self.ser.write(packet))
+
+    def isPacketTimeout(self):  # noqa: N802
+        """The SDK's receive loops read, then ask whether the time is up: a process descheduled in between
+        (a loaded host) would count a reply that has arrived meanwhile as lost. Bytes waiting are read first."""
+        if self.getBytesAvailable() > 0:
+            return False
+        return super().isPacketTimeout()

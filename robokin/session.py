@@ -17,7 +17,6 @@ and verify arrival from the read-back (:mod:`robokin.verify`).
 from __future__ import annotations
 
 import contextlib
-import math
 import signal
 import threading
 import time
@@ -29,7 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from drivers.bus import DynamixelBus
-from drivers.control_table import Register, model
+from drivers.control_table import Register
 from drivers.errors import (
     CommunicationError,
     CorruptReplyError,
@@ -46,18 +45,17 @@ from robokin.errors import ConfigError, RobokinError
 from robokin.monitor import FollowingMonitor
 from robokin.planning import Trajectory, concat, into_limits, joint_move, linear_move, min_duration_s
 from robokin.servo_check import CheckReport, check_servos
-from robokin.spec import ArmSpec
+from robokin.servos import bus_settings, joint_limits, joint_mappings
 from robokin.streaming import PlanClock
+
+__all__ = ["ArmSession", "MotionError", "MoveInterruptedError", "MoveReport", "TorqueRefusedError", "bus_settings",
+           "connect", "joint_limits", "joint_mappings"]
 from robokin.verify import arrival, settle
 
 if TYPE_CHECKING:
     from drivers.sim.bus import SimBus
 
 DEFAULT_RATE_HZ = 100.0
-DEFAULT_MAX_ACCEL_RAD_S2 = 4.0
-"""Acceleration limit of a revolute joint whose config names none (m/s² for prismatic: a tenth of it)."""
-DEFAULT_VELOCITY_FRACTION = 0.5
-"""Without a configured max_velocity a joint moves at most at this fraction of its servo's Velocity Limit."""
 DEFAULT_TOLERANCE_M = 0.002
 SETTLE_TICKS = 2
 """A joint within this many ticks of its goal has arrived (servos dither by ±1 tick)."""
@@ -121,44 +119,6 @@ class _Fault:
     message: str
     servo_id: int | None = None
     hold_ticks: int | None = None
-
-
-def joint_mappings(spec: ArmSpec, *, every_joint: bool = True) -> list[JointMapping]:
-    """The joint value ↔ servo tick mapping of every joint, from the config; a joint without a servo is an
-    error (moving needs them all), or skipped with ``every_joint=False``."""
-    out = []
-    for i, j in enumerate(spec.joints):
-        if j.servo is None and not every_joint:
-            continue
-        if j.servo is None:
-            raise ConfigError("every joint needs a servo to move the arm", path=spec.path, key=f"joints[{i}].servo")
-        try:
-            m = model(j.servo.model)
-        except DriverError as exc:
-            raise ConfigError(str(exc), path=spec.path, key=f"joints[{i}].servo.model") from None
-        travel = j.servo.travel_per_rev_m
-        if not j.is_revolute and travel is None:
-            raise ConfigError("a prismatic joint's servo needs travel_per_rev (length per servo turn)",
-                              path=spec.path, key=f"joints[{i}].servo.travel_per_rev")
-        out.append(JointMapping(j.servo.id, m, j.limits[0], j.limits[1], zero_tick=j.servo.zero_tick,
-                                direction=j.servo.direction, gear_ratio=j.servo.gear_ratio,
-                                travel_per_rev_m=None if j.is_revolute else travel))
-    return out
-
-
-def joint_limits(spec: ArmSpec, mappings: list[JointMapping]) -> tuple[np.ndarray, np.ndarray]:
-    """(velocity, acceleration) limits per joint (rad/s, rad/s² or m/s, m/s²) the moves are planned within:
-    the config's, else defaults from the servo's Velocity Limit and :data:`DEFAULT_MAX_ACCEL_RAD_S2`."""
-    v, a = [], []
-    for j, m in zip(spec.joints, mappings):
-        vl = m.model.registers.get(Register.VELOCITY_LIMIT)
-        servo_v = vl.default * vl.unit_si if vl else 5.0  # rad/s of the servo
-        # a prismatic joint's travel is per servo turn; a revolute joint turns gear_ratio times slower
-        servo_v = servo_v * m.travel_per_rev_m / (2 * math.pi) if m.prismatic else servo_v / m.gear_ratio
-        v.append(j.max_velocity or DEFAULT_VELOCITY_FRACTION * servo_v)
-        a_default = DEFAULT_MAX_ACCEL_RAD_S2 if j.is_revolute else DEFAULT_MAX_ACCEL_RAD_S2 / 10
-        a.append(j.max_acceleration or a_default)
-    return np.array(v), np.array(a)
 
 
 class ArmSession:
@@ -505,16 +465,6 @@ class ArmSession:
         goal_ticks = self._goal_ticks(q_goal, q_start)
         goal = self._joints_of(goal_ticks)
         return settle(self.read_joints, goal, tol, interrupted=self._stop_request.is_set)
-
-
-DEFAULT_BAUDRATE = 1_000_000
-
-
-def bus_settings(spec: ArmSpec) -> tuple[int, int]:
-    """(baud rate, protocol) of the arm's bus: the config's, else 1 Mbps and the servos' own protocol."""
-    servos = [j.servo for j in spec.joints if j.servo is not None]
-    protocol = spec.bus.protocol or (model(servos[0].model).protocol if servos else 2)
-    return spec.bus.baudrate or DEFAULT_BAUDRATE, protocol
 
 
 def connect(config: str | Path | Arm, *, port: str | None = None, sim: bool = False,

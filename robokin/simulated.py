@@ -22,7 +22,7 @@ from drivers.joints import JointMapping
 from drivers.sim import Faults, SimBus, SimServo
 from drivers.sim.bus import Clock, baud_register_value
 from robokin.errors import ConfigError
-from robokin.session import bus_settings, joint_mappings
+from robokin.servos import bus_settings, joint_mappings
 from robokin.sim_hand import Hand
 from robokin.spec import ArmSpec
 
