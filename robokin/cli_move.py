@@ -43,6 +43,12 @@ def _r(v: float) -> float:
 def _session(args: argparse.Namespace) -> ArmSession:
     if args.sim and args.port:
         raise MoveCliError("give either --port PATH or --sim, not both", 2)
+    if args.remote or args.connect:
+        from robokin.cli_remote import remote_session
+
+        return remote_session(args)  # type: ignore[return-value]  # the session API, served over Zenoh
+    if args.config is None:
+        raise MoveCliError("give CONFIG (or --remote KEY for a served arm)", 2)
     return connect(args.config, port=args.port, sim=args.sim, baudrate=args.baudrate)
 
 
@@ -99,9 +105,10 @@ def _run_motion(args: argparse.Namespace, session: ArmSession, verb: str, motion
     return _report(args, session, rep, verb)
 
 
-def _report(args: argparse.Namespace, session: ArmSession, rep: MoveReport, verb: str) -> int:
+def move_result(session: ArmSession, rep: MoveReport) -> dict[str, Any]:
+    """What ``robokin move --json`` prints for a move's report (config units)."""
     m_per, rad_per, lu, au = _units(session)
-    out: dict[str, Any] = {
+    return {
         "reached": bool(rep.reached),
         "joints": _joints_out(session, rep.joints),
         "position": [_r(v / m_per) for v in rep.position_m],
@@ -113,6 +120,11 @@ def _report(args: argparse.Namespace, session: ArmSession, rep: MoveReport, verb
         "first_motion_s": _r(rep.first_motion_s), "port": session.bus.port_name,
         "units": {"length": lu, "angle": au},
     }
+
+
+def _report(args: argparse.Namespace, session: ArmSession, rep: MoveReport, verb: str) -> int:
+    out = move_result(session, rep)
+    lu = out["units"]["length"]
     if args.json:
         sys.stdout.write(json.dumps(out, indent=2) + "\n")
     else:
@@ -145,20 +157,24 @@ def cmd_move(args: argparse.Namespace) -> int:
         _default_tolerance(args, m_per)
         p = np.array([args.x, args.y, args.z]) * m_per
         target = pose_from_xyz_rpy(p, np.array(args.rpy) * rad_per) if args.rpy else p
-        q_now = session.read_joints()
-        _, traj = session.plan_to(target, q_now, linear=args.linear, rate_hz=args.rate,
-                                  duration_s=args.duration, speed_m_s=args.speed * m_per if args.speed else None)
-        return _run_motion(args, session, "move", lambda cb: session.follow(
-            traj, target, tolerance_m=args.tolerance * m_per, rate_hz=args.rate, progress=cb, t_start=t_start))
+        return _run_motion(args, session, "move", lambda cb: session.move_to(
+            target, linear=args.linear, rate_hz=args.rate, duration_s=args.duration,
+            speed_m_s=args.speed * m_per if args.speed else None, tolerance_m=args.tolerance * m_per, progress=cb,
+            t_start=t_start))
+
+
+def pose_result(session: ArmSession, q: np.ndarray) -> dict[str, Any]:
+    """What ``robokin pose --json`` prints for joints ``q`` (rad / m)."""
+    m_per, _, lu, au = _units(session)
+    T = session.arm.fk(q)
+    return {"joints": _joints_out(session, q), "position": [_r(v / m_per) for v in T[:3, 3]],
+            "rotation": [[_r(v) for v in row] for row in T[:3, :3]], "units": {"length": lu, "angle": au}}
 
 
 def cmd_pose(args: argparse.Namespace) -> int:
     with _session(args) as session:
-        q = session.read_joints()
-        m_per, _, lu, au = _units(session)
-        T = session.arm.fk(q)
-        out = {"joints": _joints_out(session, q), "position": [_r(v / m_per) for v in T[:3, 3]],
-               "rotation": [[_r(v) for v in row] for row in T[:3, :3]], "units": {"length": lu, "angle": au}}
+        out = pose_result(session, session.read_joints())
+        lu = out["units"]["length"]
         if args.json:
             sys.stdout.write(json.dumps(out, indent=2) + "\n")
             return 0
@@ -191,10 +207,13 @@ def cmd_torque(args: argparse.Namespace) -> int:
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("config", metavar="CONFIG", help="arm config (YAML)")
+    p.add_argument("config", metavar="CONFIG", nargs="?", help="arm config (YAML); optional with --remote")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--port", metavar="PATH", help="serial device or sim-bus link (default: the config's bus.port)")
     where.add_argument("--sim", action="store_true", help="an in-process simulated bus built from the config")
+    where.add_argument("--remote", metavar="KEY", help="an arm served by 'robokin serve' (e.g. robokin/omx)")
+    p.add_argument("--connect", metavar="ENDPOINT", action="append",
+                   help="with --remote: where the server listens (default tcp/127.0.0.1:7447; repeatable)")
     p.add_argument("--baudrate", type=int, metavar="B", help="bit/s (default: the config's, else 1000000)")
     p.add_argument("--json", action="store_true", help="machine-readable output only")
 
