@@ -160,7 +160,7 @@ class ArmServer:
                         last_read = self.session.last_read_s
                         q, t = self.session.last_joints, time.time() - (time.monotonic() - last_read)
                         self._pub.put(dumps(self.sample(q, t)))
-                    time.sleep(0.002)
+                    time.sleep(0.005)
                     continue
                 q, t = self._current_q()
                 last_read = self.session.last_read_s
