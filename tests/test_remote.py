@@ -192,8 +192,9 @@ def test_server_killed_or_hung_mid_move_is_a_named_error(tmp_path, sig):
     """SIGKILL: the server's bus (a sim-bus pty) outlives it, and its arm holds; SIGSTOP: a hung server."""
     port = free_port()
     link = tmp_path / "omx"
+    bus = sim_bus_process(str(link)) if sig == signal.SIGKILL else contextlib.nullcontext()
     where = ("--port", str(link)) if sig == signal.SIGKILL else ("--sim",)
-    with sim_bus_process(str(link)), served(OMX, *where, "--listen", ep(port)) as proc:
+    with bus, served(OMX, *where, "--listen", ep(port)) as proc:
         arm = attach("robokin/openmanipulator_x", port, proc)
         try:
             th, box = in_thread(lambda: arm.move_to([0.15, -0.15, 0.08], duration_s=4.0))

@@ -30,6 +30,8 @@ DEFAULT_CONNECT = DEFAULT_LISTEN
 DEFAULT_LEASE_MS = 1000
 """Link lease robokin sets on both ends (Zenoh's default is 10 s): a hung server is noticed within it."""
 ZENOH_DEFAULT_LEASE_MS = 10000
+OPEN_TIMEOUT_MS = 2000
+"""Zenoh handshake timeout robokin sets (Zenoh's default is 10 s, which is also how long ``close()`` can wait)."""
 KEY_PREFIX = "robokin/"
 QUERYABLES = ("move", "pose", "home", "torque", "stop", "play", "info", "stream")
 _CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
@@ -194,6 +196,9 @@ def zenoh_config(*, listen: list[str] | None = None, connect: list[str] | None =
     cfg.insert_json5("scouting/multicast/enabled", json.dumps(bool(multicast)))
     if json.loads(cfg.get_json("transport/link/tx/lease")) == ZENOH_DEFAULT_LEASE_MS:
         cfg.insert_json5("transport/link/tx/lease", str(DEFAULT_LEASE_MS))
+    if json.loads(cfg.get_json("transport/unicast/open_timeout")) == ZENOH_DEFAULT_LEASE_MS:
+        # a hung server's kernel still accepts TCP: reconnecting to it would hold close() for Zenoh's 10 s
+        cfg.insert_json5("transport/unicast/open_timeout", str(OPEN_TIMEOUT_MS))
     return cfg
 
 

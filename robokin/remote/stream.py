@@ -25,6 +25,7 @@ from robokin.session import ArmSession
 
 DEFAULT_STALE_S = 0.2
 DEFAULT_STREAM_RATE_HZ = 100.0
+BRAKE_FRACTION = 0.8
 
 
 @dataclass(frozen=True)
@@ -64,7 +65,10 @@ class RateLimitedFilter:
     def step(self, target: np.ndarray, dt_s: float) -> np.ndarray:
         lim = self.limits
         e = np.clip(np.asarray(target, dtype=float), lim.lower, lim.upper) - self.q
-        v_reach = np.sqrt(2 * lim.a_max * np.abs(e))
+        # the fastest speed m·b·dt from which braking by b·dt a step stops within |e| (b·dt²·m(m+1)/2 = |e|),
+        # planned with b = 0.8·a_max: landing on the target (|e|/dt) then changes speed by at most 1.125·b·dt
+        a_dt = BRAKE_FRACTION * lim.a_max * dt_s
+        v_reach = a_dt * (np.sqrt(1.0 + 8.0 * np.abs(e) / (a_dt * dt_s)) - 1.0) / 2.0
         v_des = np.sign(e) * np.minimum(np.minimum(lim.v_max, v_reach), np.abs(e) / dt_s)
         v_new = np.clip(v_des, self.v - lim.a_max * dt_s, self.v + lim.a_max * dt_s)
         v_new = np.clip(v_new, -np.minimum(lim.v_max, lim.step_max / dt_s), np.minimum(lim.v_max, lim.step_max / dt_s))
