@@ -315,6 +315,10 @@ class RemoteArm:
         """Call ``fn(joints message)`` for every ``joints`` message (in Zenoh's callback thread)."""
         self._on_sample.append(fn)
 
+    def remove_on_sample(self, fn: Callable[[dict[str, Any]], None]) -> None:
+        with contextlib.suppress(ValueError):
+            self._on_sample.remove(fn)
+
 
 def connect(key: str, *, connect: str | Sequence[str] | None = None, zenoh_config: str | None = None,
             timeout_s: float = QUERY_TIMEOUT_S) -> RemoteArm:

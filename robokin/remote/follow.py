@@ -169,47 +169,40 @@ class FollowResult:
 
 def run_follow(leader: Any, follower: Follower, jmap: JointMap, *, rate_hz: float, duration_s: float | None = None,
                stop_event: threading.Event | None = None) -> FollowResult:
-    """Stream ``leader``'s joints (a :class:`~robokin.remote.client.RemoteArm`) to ``follower`` at most
-    ``rate_hz`` times a second (each leader sample once) until ``duration_s``, ``stop_event``, or the leader
-    disappears. The follower holds when the stream stops."""
+    """Stream ``leader``'s joints (a :class:`~robokin.remote.client.RemoteArm`) to ``follower`` as they arrive,
+    at most ``rate_hz`` targets a second, until ``duration_s``, ``stop_event``, or the leader disappears; then
+    the follower decelerates and holds (as it does by itself when the stream goes stale)."""
     stop_event = stop_event or threading.Event()
     q_hold = follower.read_joints()
-    latest: list[dict[str, Any]] = []
-    got = [0]
+    min_gap_s = 0.9 / rate_hz
+    state = {"last": -1.0, "got": 0, "sent": 0}
+    send_lags: list[float] = []
 
     def on_sample(msg: dict[str, Any]) -> None:
-        latest[:] = [msg]
-        got[0] += 1
+        state["got"] += 1
+        now = time.monotonic()
+        if now - state["last"] < min_gap_s or stop_event.is_set():
+            return
+        state["last"] = now
+        q = jmap.apply(leader.arm.spec.from_config_units(np.asarray(msg["joints"], dtype=float)), q_hold,
+                       follower.arm)
+        follower.push(q, float(msg["t"]))
+        send_lags.append(time.time() - float(msg["t"]))
+        state["sent"] += 1
 
     leader.on_sample(on_sample)
-    dt = 1.0 / rate_hz
     t_end = None if duration_s is None else time.monotonic() + duration_s
-    last_t, sent, send_lags = None, 0, []
     ended = "duration"
-    t_next = time.perf_counter()
-    while True:
-        if stop_event.is_set():
-            ended = "stopped"
-            break
+    while not stop_event.wait(0.05):
         if t_end is not None and time.monotonic() >= t_end:
             break
         if leader.gone:
             ended = "leader gone"
             break
-        msg = latest[0] if latest else None
-        if msg is not None and msg["t"] != last_t:
-            last_t = msg["t"]
-            q = jmap.apply(leader.arm.spec.from_config_units(np.asarray(msg["joints"], dtype=float)), q_hold,
-                           follower.arm)
-            follower.push(q, float(msg["t"]))
-            send_lags.append(time.time() - float(msg["t"]))
-            sent += 1
-        t_next += dt
-        wait = t_next - time.perf_counter()
-        if wait > 0:
-            time.sleep(wait)
-        else:
-            t_next = time.perf_counter()
+    else:
+        ended = "stopped"
+    stop_event.set()
+    leader.remove_on_sample(on_sample)
     follower.stop()
-    return FollowResult(sent, got[0], ended, follower.stats(),
+    return FollowResult(state["sent"], state["got"], ended, follower.stats(),
                         round(float(np.median(send_lags)) * 1000, 3) if send_lags else None)
