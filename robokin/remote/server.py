@@ -78,6 +78,7 @@ class ArmServer:
         self.stream = TargetStream(session, stale_s=stale_s, acquire=lambda: self._slot.acquire(blocking=False),
                                    release=self._stream_done)
         self._decls: list[Any] = []
+        self._bad_targets = 0
         self._threads: list[threading.Thread] = []
 
     # ------------------------------------------------------------------------------------------------ life
@@ -325,7 +326,9 @@ class ArmServer:
                     self.stream.refused in (1, 100, 1000):
                 self.log(f"robokin serve: target refused ({self.stream.refused}): another command moves the arm")
         except RobokinError as exc:
-            self.log(f"robokin serve: bad target: {exc}")
+            self._bad_targets += 1
+            if self._bad_targets in (1, 100, 1000):
+                self.log(f"robokin serve: bad target ({self._bad_targets}), ignored: {exc}")
 
     def _stream_done(self) -> None:
         self._slot.release()
