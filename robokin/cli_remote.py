@@ -33,6 +33,8 @@ def remote_session(args: argparse.Namespace) -> Any:
 
     if not args.remote:
         raise MoveCliError("--connect goes with --remote KEY", 2)
+    if getattr(args, "calibration", None):
+        raise MoveCliError("--calibration is the server's: give it to 'robokin serve', not with --remote", 2)
     arm = connect(args.remote, connect=args.connect)
     if args.config is not None:
         name = load_arm(args.config).name

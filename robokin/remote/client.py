@@ -102,6 +102,8 @@ class RemoteArm:
         self.bus = RemotePort(str(self.info["port"]), self.key)
         self.last_joints: np.ndarray | None = None
         self.moving = False
+        self.check_report = None
+        """A local session's connect-time check report; the server made its own check."""
         self._target_pub = None
 
     # ------------------------------------------------------------------------------------------------ life
