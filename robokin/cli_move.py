@@ -173,10 +173,16 @@ def cmd_move(args: argparse.Namespace) -> int:
         _default_tolerance(args, m_per)
         p = np.array([args.x, args.y, args.z]) * m_per
         target = pose_from_xyz_rpy(p, np.array(args.rpy) * rad_per) if args.rpy else p
-        return _run_motion(args, session, "move", lambda cb: session.move_to(
-            target, linear=args.linear, rate_hz=args.rate, duration_s=args.duration,
-            speed_m_s=args.speed * m_per if args.speed else None, tolerance_m=args.tolerance * m_per, progress=cb,
-            t_start=t_start))
+        speed = args.speed * m_per if args.speed else None
+        if not isinstance(session, ArmSession):  # a served arm (--remote) plans on its server
+            return _run_motion(args, session, "move", lambda cb: session.move_to(
+                target, linear=args.linear, rate_hz=args.rate, duration_s=args.duration, speed_m_s=speed,
+                tolerance_m=args.tolerance * m_per, progress=cb, t_start=t_start))
+        q_now = session.read_joints()
+        _, traj = session.plan_to(target, q_now, linear=args.linear, rate_hz=args.rate,
+                                  duration_s=args.duration, speed_m_s=speed)
+        return _run_motion(args, session, "move", lambda cb: session.follow(
+            traj, target, tolerance_m=args.tolerance * m_per, rate_hz=args.rate, progress=cb, t_start=t_start))
 
 
 def pose_result(session: ArmSession, q: np.ndarray) -> dict[str, Any]:
