@@ -49,8 +49,11 @@ def _session(args: argparse.Namespace) -> ArmSession:
         return remote_session(args)  # type: ignore[return-value]  # the session API, served over Zenoh
     if args.config is None:
         raise MoveCliError("give CONFIG (or --remote KEY for a served arm)", 2)
+    mounting = getattr(args, "sim_mounting", None)
+    if mounting and not args.sim:
+        raise MoveCliError("--sim-mounting needs --sim (it mounts the in-process simulated servos)", 2)
     return connect(args.config, port=args.port, sim=args.sim, baudrate=args.baudrate,
-                   calibration=getattr(args, "calibration", None))
+                   calibration=getattr(args, "calibration", None), sim_mounting=mounting)
 
 
 def _say_setup(args: argparse.Namespace, session: ArmSession) -> None:
@@ -243,6 +246,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="machine-readable output only")
     p.add_argument("--calibration", metavar="FILE", help="servo calibration file (default: the config's "
                                                           "calibration.file; see 'robokin calibrate')")
+    p.add_argument("--sim-mounting", metavar="M.yaml", help="with --sim: mount the simulated servos as M.yaml "
+                                                            "says (joints: {NAME: {zero_tick, direction}})")
 
 
 def add_move_verbs(sub: Any) -> None:

@@ -33,8 +33,10 @@ def remote_session(args: argparse.Namespace) -> Any:
 
     if not args.remote:
         raise MoveCliError("--connect goes with --remote KEY", 2)
-    if getattr(args, "calibration", None):
-        raise MoveCliError("--calibration is the server's: give it to 'robokin serve', not with --remote", 2)
+    for flag in ("calibration", "sim_mounting"):
+        if getattr(args, flag, None):
+            raise MoveCliError(f"--{flag.replace('_', '-')} is the server's: give it to 'robokin serve', not with "
+                               "--remote", 2)
     arm = connect(args.remote, connect=args.connect)
     if args.config is not None:
         name = load_arm(args.config).name
