@@ -25,6 +25,7 @@ from robokin.cli_doctor import add_doctor_verbs
 from robokin.cli_kincal import add_kincal_verbs
 from robokin.cli_move import MoveCliError, add_move_verbs
 from robokin.cli_plot import add_plot_verbs
+from robokin.cli_remote import add_remote_verbs
 from robokin.cli_sim import add_sim_verbs
 from robokin.console import console
 from robokin.errors import ConfigError, JointValueError, RobokinError, TargetError
@@ -344,6 +345,7 @@ def build_parser() -> _Parser:
     add_sim_verbs(sub)
     add_plot_verbs(sub)
     add_doctor_verbs(sub)
+    add_remote_verbs(sub)
     return p
 
 
