@@ -1,0 +1,257 @@
+"""The panel in a real headless browser (Debian's chromium, software WebGL, driven by Playwright) against a
+simulated arm: what the page shows is read from the page, what the arm did from the servos (their memory, and
+over the bus with the SDK). Screenshots are kept under tests/artifacts/.
+
+Skipped, saying why, where no browser can be started (no Playwright, no /usr/bin/chromium)."""
+
+from __future__ import annotations
+
+import shutil
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drivers.control_table import Register
+from robokin.session import connect
+from tests.conftest import CONFIGS, ROOT
+
+OMX = CONFIGS / "openmanipulator_x.yaml"
+ARTIFACTS = ROOT / "tests" / "artifacts"
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+BROWSER_ARGS = ["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
+                "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+WAIT_S = 30.0
+"""Upper bound for any awaited condition (a loaded two-core machine); conditions usually hold in < 1 s."""
+
+
+def _launch():
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.skip("browser tests: Playwright for Python is not installed (pip install playwright)")
+    if not Path(CHROMIUM).exists():
+        pytest.skip(f"browser tests: no chromium at {CHROMIUM} (apt-get install chromium)")
+    pw = sync_playwright().start()
+    try:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
+    except Exception as exc:  # a browser that cannot start here: say so and skip
+        pw.stop()
+        pytest.skip(f"browser tests: chromium would not start: {str(exc).splitlines()[0]}")
+    return pw, browser
+
+
+def wait_for(cond: Callable[[], object], what: str, timeout_s: float = WAIT_S) -> object:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        out = cond()
+        if out:
+            return out
+        time.sleep(0.02)
+    raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+
+
+def servo_joints(session) -> np.ndarray:
+    """Joint values straight from the simulated servos' memory (not through the panel)."""
+    return np.array([m.from_ticks(session.sim.servo(m.servo_id).get(Register.PRESENT_POSITION))
+                     for m in session.mappings])
+
+
+def goal_writes(session, since: int) -> list:
+    """Goal Position writes (WRITE or SYNC_WRITE at address 116) the servos received after log entry ``since``."""
+    out = []
+    for ins in list(session.sim.log)[since:]:
+        if ins.inst in (0x03, 0x83) and len(ins.params) >= 2 and ins.params[0] | ins.params[1] << 8 == 116:
+            out.append(ins)
+    return out
+
+
+class Page:
+    """A Playwright page on the panel, with the few gestures the tests need."""
+
+    def __init__(self, page) -> None:
+        self.page = page
+        self.errors: list[str] = []
+        page.on("console", lambda m: self.errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: self.errors.append(str(e)))
+
+    def text(self, fragment: str, timeout_s: float = WAIT_S):
+        loc = self.page.get_by_text(fragment).first
+        loc.wait_for(timeout=timeout_s * 1000)
+        return loc
+
+    def tab(self, name: str) -> None:
+        self.page.get_by_role("tab", name=name).click()
+
+    def number(self, label: str, value: float) -> None:
+        """Type into the number input of a labelled control (a number field or a slider's box)."""
+        row = self.page.locator(f"xpath=//label[normalize-space(.)='{label}']"
+                                "/ancestor::div[contains(@class,'mantine-Flex-root')][1]")
+        box = row.locator("input.mantine-NumberInput-input").first
+        box.fill(f"{value:g}")
+        box.press("Enter")
+
+    def readout_row(self, joint: str) -> str:
+        """The Arm tab's live readout row of ``joint``, as text ("waist 30 deg")."""
+        row = self.page.locator("tr").filter(has=self.page.locator("td", has_text=joint)).first
+        return " ".join(row.inner_text().split())
+
+    def button(self, name: str):
+        """The visible button called ``name`` (every tab has its own Stop)."""
+        return self.page.get_by_role("button", name=name, exact=True).filter(visible=True).first
+
+    def click(self, name: str) -> None:
+        """Click at once: Playwright's wait for a "stable" element costs seconds on a software-rendered page
+        that redraws the arm 25 times a second (callers check enabled-ness themselves)."""
+        b = self.button(name)
+        b.wait_for(timeout=WAIT_S * 1000)
+        b.click(force=True)
+
+    def disabled(self, name: str) -> bool:
+        return self.button(name).is_disabled()
+
+    def shot(self, name: str) -> Path:
+        ARTIFACTS.mkdir(parents=True, exist_ok=True)
+        path = ARTIFACTS / f"panel_{name}.png"
+        self.page.screenshot(path=str(path))
+        return path
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[object]:
+    pw, browser = _launch()
+    try:
+        yield browser
+    finally:
+        browser.close()
+        pw.stop()
+
+
+@pytest.fixture(scope="module")
+def panel() -> Iterator[object]:
+    from robokin.panel import Panel
+
+    session = connect(OMX, sim=True)
+    p = Panel(session, http_port=0)
+    try:
+        yield p
+    finally:
+        p.close()
+        session.close()
+
+
+@pytest.fixture(scope="module")
+def page(browser, panel) -> Iterator[Page]:
+    ctx = browser.new_context(viewport={"width": 1280, "height": 800})
+    pg = Page(ctx.new_page())
+    pg.page.goto(panel.url)
+    pg.text("this page controls the arm")
+    try:
+        yield pg
+    finally:
+        ctx.close()
+
+
+def test_page_loads_without_console_errors_and_draws_the_arm(page, panel):
+    page.text("live ")
+    wait_for(lambda: panel.achieved_rate_hz > 0, "the live loop")
+    canvas = page.page.locator("canvas").first
+    path = ARTIFACTS / "panel_loaded_canvas.png"
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+
+    def drawn() -> float:
+        from PIL import Image
+
+        canvas.screenshot(path=str(path))
+        img = np.asarray(Image.open(path).convert("L"), dtype=float)
+        return float(img.std())
+
+    wait_for(lambda: drawn() > 5.0, "a non-blank 3D canvas (pixel standard deviation > 5)")
+    page.shot("loaded")
+    assert page.errors == []
+    for name in panel.arm.joint_names:  # every joint by its config name, in config units
+        assert page.readout_row(name) == f"{name} 0 deg"
+    page.text("tool [274, 0, 205] mm")
+
+
+def test_joint_slider_moves_the_simulated_servo(page, panel):
+    session = panel.session
+    page.tab("Arm")
+    page.number("waist [deg]", 30)
+    target = np.radians(30.0)
+    wait_for(lambda: abs(servo_joints(session)[0] - target) < np.radians(0.3), "servo 11 at 30 deg")
+    page.text("jogged")
+    q_sdk = session.read_joints()  # over the bus, through dynamixel-sdk
+    assert abs(q_sdk[0] - target) < np.radians(0.3)
+    assert np.allclose(q_sdk[1:], 0.0, atol=np.radians(0.3))
+    def shown() -> bool:
+        name, value, unit = page.readout_row("waist").split()
+        return unit == "deg" and abs(float(value) - 30.0) < 0.1  # a tick is 0.088 deg
+
+    wait_for(shown, "the readout to show waist at 30 deg")
+    page.shot("jogged")
+
+
+def test_typed_target_moves_the_tool_there(page, panel):
+    session = panel.session
+    page.tab("Target")
+    target_mm = np.array([200.0, -40.0, 120.0])
+    for axis, v in zip("XYZ", target_mm):
+        page.number(f"{axis} [mm]", v)
+    page.text("IK: solution")
+    wait_for(lambda: not page.disabled("Move"), "Move enabled")
+    page.shot("target_preview")
+    page.click("Move")
+    page.text("reached [")
+    p_servos = session.arm.fk(servo_joints(session))[:3, 3] * 1000
+    assert np.linalg.norm(p_servos - target_mm) < 2.0, p_servos
+    p_sdk = session.arm.fk(session.read_joints())[:3, 3] * 1000
+    assert np.linalg.norm(p_sdk - target_mm) < 2.0, p_sdk
+    page.shot("target_reached")
+
+
+def test_out_of_reach_target_shows_the_reason_and_moves_nothing(page, panel):
+    session = panel.session
+    page.tab("Target")
+    before = len(session.sim.log)
+    q_before = servo_joints(session)
+    page.number("X [mm]", 2000)
+    page.text("unreachable")
+    page.text("no solution")
+    assert page.disabled("Move")
+    page.shot("unreachable")
+    assert goal_writes(session, before) == []
+    np.testing.assert_allclose(servo_joints(session), q_before, atol=1e-9)
+
+
+def test_stop_decelerates_and_holds(page, panel):
+    session = panel.session
+    page.tab("Target")
+    q_start = servo_joints(session)
+    start = session.arm.fk(q_start)[:3, 3] * 1000
+    far = np.array([-20.0, 220.0, 60.0])
+    page.number("speed [mm/s]", 40)  # a move of seconds: time to press Stop on the way
+    for axis, v in zip("XYZ", far):
+        page.number(f"{axis} [mm]", v)
+    page.text("IK: solution")
+    wait_for(lambda: not page.disabled("Move"), "Move enabled")
+    before = len(session.sim.log)
+    page.click("Move")
+    wait_for(lambda: len(goal_writes(session, before)) > 10, "the goal stream to begin")
+    wait_for(lambda: np.max(np.abs(servo_joints(session) - q_start)) > np.radians(3), "the arm to be on its way")
+    page.click("Stop")
+    page.text("stopped: interrupted")
+    wait_for(lambda: not session.moving, "the move to end")
+    ids = session.ids
+    goal = {i: session.sim.servo(i).get(Register.GOAL_POSITION) for i in ids}
+    wait_for(lambda: all(abs(session.sim.servo(i).get(Register.PRESENT_POSITION) - goal[i]) <= 1 for i in ids),
+             "the servos to settle on their held goals")
+    assert all(session.sim.servo(i).get(Register.TORQUE_ENABLE) == 1 for i in ids)  # holding, torque on
+    assert {i: session.sim.servo(i).get(Register.GOAL_POSITION) for i in ids} == goal
+    p_hold = session.arm.fk(servo_joints(session))[:3, 3] * 1000
+    assert np.linalg.norm(p_hold - far) > 10.0  # it stopped on the way...
+    assert np.linalg.norm(p_hold - start) > 5.0  # ...after it had started
+    page.shot("stopped")
+    page.number("speed [mm/s]", 0)
