@@ -6,6 +6,7 @@ Skipped, saying why, where no browser can be started (no Playwright, no /usr/bin
 
 from __future__ import annotations
 
+import io
 import shutil
 import time
 from collections.abc import Callable, Iterator
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from PIL import Image  # pillow comes with viser (imageio)
 
 from drivers.control_table import Register
 from robokin.session import connect
@@ -23,6 +25,8 @@ ARTIFACTS = ROOT / "tests" / "artifacts"
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 BROWSER_ARGS = ["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+VIEWPORT = {"width": 960, "height": 660}
+"""Small enough to keep software WebGL cheap on two shared cores, large enough for the GUI panel."""
 WAIT_S = 30.0
 """Upper bound for any awaited condition (a loaded two-core machine); conditions usually hold in < 1 s."""
 
@@ -85,13 +89,23 @@ class Page:
     def tab(self, name: str) -> None:
         self.page.get_by_role("tab", name=name).click()
 
+    def row(self, label: str):
+        """The GUI row of the control labelled ``label``."""
+        return self.page.locator(f"xpath=//label[normalize-space(.)='{label}']"
+                                 "/ancestor::div[contains(@class,'mantine-Flex-root')][1]")
+
     def number(self, label: str, value: float) -> None:
         """Type into the number input of a labelled control (a number field or a slider's box)."""
-        row = self.page.locator(f"xpath=//label[normalize-space(.)='{label}']"
-                                "/ancestor::div[contains(@class,'mantine-Flex-root')][1]")
-        box = row.locator("input.mantine-NumberInput-input").first
-        box.fill(f"{value:g}")
-        box.press("Enter")
+        box = self.row(label).locator("input.mantine-NumberInput-input").first
+        box.fill(f"{value:g}", force=True)  # no wait for a "stable" element (see click)
+
+    def type_text(self, label: str, text: str) -> None:
+        self.row(label).locator("input").first.fill(text, force=True)
+
+    def select(self, label: str, option: str) -> None:
+        """Pick ``option`` in the dropdown called ``label``."""
+        self.row(label).locator("input").first.click(force=True)
+        self.page.get_by_role("option", name=option, exact=True).first.click(force=True)
 
     def readout_row(self, joint: str) -> str:
         """The Arm tab's live readout row of ``joint``, as text ("waist 30 deg")."""
@@ -103,11 +117,11 @@ class Page:
         return self.page.get_by_role("button", name=name, exact=True).filter(visible=True).first
 
     def click(self, name: str) -> None:
-        """Click at once: Playwright's wait for a "stable" element costs seconds on a software-rendered page
-        that redraws the arm 25 times a second (callers check enabled-ness themselves)."""
+        """Click the button through the DOM: a pointer click waits for input frames, which cost seconds on a
+        software-rendered page that redraws the arm 25 times a second (callers check enabled-ness)."""
         b = self.button(name)
         b.wait_for(timeout=WAIT_S * 1000)
-        b.click(force=True)
+        b.dispatch_event("click")
 
     def disabled(self, name: str) -> bool:
         return self.button(name).is_disabled()
@@ -134,7 +148,7 @@ def panel() -> Iterator[object]:
     from robokin.panel import Panel
 
     session = connect(OMX, sim=True)
-    p = Panel(session, http_port=0)
+    p = Panel(session, http_port=0, token="t0ken-for-the-test")  # as off loopback: pages need the token
     try:
         yield p
     finally:
@@ -144,9 +158,9 @@ def panel() -> Iterator[object]:
 
 @pytest.fixture(scope="module")
 def page(browser, panel) -> Iterator[Page]:
-    ctx = browser.new_context(viewport={"width": 1280, "height": 800})
+    ctx = browser.new_context(viewport=VIEWPORT)
     pg = Page(ctx.new_page())
-    pg.page.goto(panel.url)
+    pg.page.goto(panel.url)  # the printed URL carries the token: no prompt
     pg.text("this page controls the arm")
     try:
         yield pg
@@ -157,18 +171,17 @@ def page(browser, panel) -> Iterator[Page]:
 def test_page_loads_without_console_errors_and_draws_the_arm(page, panel):
     page.text("live ")
     wait_for(lambda: panel.achieved_rate_hz > 0, "the live loop")
-    canvas = page.page.locator("canvas").first
-    path = ARTIFACTS / "panel_loaded_canvas.png"
-    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    box = page.page.locator("canvas").first.bounding_box()
+    assert box and box["width"] > 100 and box["height"] > 100
 
-    def drawn() -> float:
-        from PIL import Image
+    def drawn() -> bool:
+        png = page.page.screenshot(clip=box)  # the canvas region, as the user sees it
+        rgb = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
+        r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+        links = np.count_nonzero((b > r + 60) & (b > g + 30))  # the live arm's blue links
+        return float(rgb.mean(axis=2).std()) > 5.0 and links > 50
 
-        canvas.screenshot(path=str(path))
-        img = np.asarray(Image.open(path).convert("L"), dtype=float)
-        return float(img.std())
-
-    wait_for(lambda: drawn() > 5.0, "a non-blank 3D canvas (pixel standard deviation > 5)")
+    wait_for(drawn, "a non-blank 3D canvas (pixel standard deviation > 5) showing the arm's blue links")
     page.shot("loaded")
     assert page.errors == []
     for name in panel.arm.joint_names:  # every joint by its config name, in config units
@@ -255,3 +268,49 @@ def test_stop_decelerates_and_holds(page, panel):
     assert np.linalg.norm(p_hold - start) > 5.0  # ...after it had started
     page.shot("stopped")
     page.number("speed [mm/s]", 0)
+
+
+def test_registers_by_name_read_write_and_errors_where_they_happen(page, panel):
+    session = panel.session
+    page.tab("Registers")
+    page.click("Read table")
+    page.text("present_position")
+    row = page.page.locator("tr").filter(has=page.page.locator("td", has_text="velocity_limit")).first
+    vl = session.sim.servo(11).get(Register.VELOCITY_LIMIT)
+    assert " ".join(row.inner_text().split()) == f"44 velocity_limit {vl} {vl * 0.229 * 2 * np.pi / 60:.6g} rad/s RW EEPROM"
+    page.select("register", "led")
+    page.number("value (raw)", 1)
+    page.click("Write")
+    page.text("servo 11 led := 1")
+    assert session.sim.servo(11).get(Register.LED) == 1  # the servo got it
+    before = len(session.sim.log)
+    page.select("register", "return_delay_time")  # the e-manual's range is 0..254
+    page.number("value (raw)", 300)
+    page.click("Write")
+    page.text("return_delay_time = 300 is outside [0, 254]")
+    page.click("Read table")  # a positive control: the tab still talks to the servo...
+    page.text("items read")
+    writes = [i for i in list(session.sim.log)[before:] if i.inst == 0x03]
+    assert writes == []  # ...but the refused write never reached it
+    page.shot("registers")
+
+
+def test_a_page_without_the_token_sees_nothing_and_a_second_page_watches(browser, panel, page):
+    ctx = browser.new_context(viewport=VIEWPORT)
+    try:
+        other = Page(ctx.new_page())
+        other.page.goto(f"http://127.0.0.1:{panel.http_port}/")  # the URL without the token
+        other.text("needs the token")
+        assert other.page.get_by_role("tab", name="Arm").count() == 0  # nothing of the arm without it
+        other.type_text("token", "wrong")
+        other.click("Enter")
+        other.text("Wrong token")
+        other.type_text("token", panel.token)
+        other.click("Enter")
+        other.text("watching")  # the first page still controls the arm
+        assert other.disabled("Torque on")
+        page.text("this page controls the arm")
+        other.shot("watching")
+        assert other.errors == []
+    finally:
+        ctx.close()

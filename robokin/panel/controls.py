@@ -358,4 +358,5 @@ class ClientPanel:
             if action == "read":
                 self.reg_status.content = f"servo {sid}: {len(rows)} items read"
         except (DriverError, RobokinError, RuntimeError, ValueError) as exc:
-            self.show("registers", f"servo {sid}: {exc}", True)
+            text = str(exc)
+            self.show("registers", text if text.startswith(f"servo {sid}") else f"servo {sid}: {text}", True)
