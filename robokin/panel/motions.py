@@ -62,6 +62,8 @@ def load_motion(path: str | Path, arm: Arm) -> Motion:
     unknown = set(doc) - {"name", "arm", "keyframes"}
     if unknown:
         raise ConfigError(f"unknown key {sorted(unknown)[0]!r}; valid keys: name, arm, keyframes", path=path)
+    if not doc["keyframes"]:
+        raise ConfigError("a motion needs at least one keyframe", path=path, key="keyframes")
     if doc.get("arm") not in (None, arm.name):
         raise ConfigError(f"the motion is for arm {doc['arm']!r}, this config is {arm.name!r}", path=path,
                           key="arm")
@@ -73,7 +75,7 @@ def load_motion(path: str | Path, arm: Arm) -> Motion:
         values = kf["joints"]
         if not isinstance(values, list) or len(values) != arm.dof or \
                 not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
-            raise ConfigError(f"joints: {arm.dof} numbers ({', '.join(arm.joint_names)}) in the config's units",
+            raise ConfigError(f"{arm.dof} numbers ({', '.join(arm.joint_names)}) in the config's units",
                               path=path, key=f"{key}.joints")
         q = arm.spec.from_config_units(np.array(values, dtype=float))
         bad = ~((q >= arm.lower - 1e-9) & (q <= arm.upper + 1e-9))

@@ -1,0 +1,165 @@
+"""The panel without a browser: motions (files, plans inside the limits, play on the simulator), who may move
+the arm, the token rule, registers by name, the CLI's one-line errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drivers.control_table import Register
+from robokin.cli import run
+from robokin.errors import ConfigError
+from robokin.panel.motions import Keyframe, Motion, load_motion, plan_motion, save_motion
+from robokin.panel.registers import read_table, writable_names, write_register
+from robokin.panel.scene import arm_geometry, axis_segments, link_segments
+from robokin.session import connect
+from tests.conftest import CONFIGS
+from tests.test_panel_browser import servo_joints, wait_for
+
+OMX = CONFIGS / "openmanipulator_x.yaml"
+
+
+@pytest.fixture(scope="module")
+def session():
+    with connect(OMX, sim=True) as s:
+        yield s
+
+
+# ---------------------------------------------------------------------------------------------- scene
+def test_scene_links_join_the_dh_frame_origins_and_axes_sit_on_the_joints(session):
+    arm = session.arm
+    q = np.radians([20.0, -30.0, 40.0, 10.0])
+    F, axes, origins = arm_geometry(arm, q)
+    np.testing.assert_allclose(F[-1], arm.fk(q), atol=1e-12)  # the last frame is the tool
+    seg = link_segments(F)
+    assert seg.shape == (arm.dof + 1, 2, 3)
+    np.testing.assert_allclose(seg[1:, 0], seg[:-1, 1])  # a chain: each link starts where the last ended
+    ax = axis_segments(axes, origins, 0.05)
+    np.testing.assert_allclose(ax.mean(axis=1), origins, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(ax[:, 1] - ax[:, 0], axis=1), 0.1, atol=1e-12)
+    J = arm.jacobian(q)  # the drawn axes are the Jacobian's rotation axes
+    np.testing.assert_allclose(axes, J[3:].T, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------- motions
+MOTION = """\
+name: wave
+arm: openmanipulator_x
+keyframes:
+  - joints: [30, -20, 20, 0]
+  - joints: [-30, -20, 20, 0]
+    duration: 2.0
+  - joints: [0, 0, 0, 0]
+"""
+
+
+def test_motion_file_round_trips_and_plans_inside_the_limits_through_every_keyframe(session, tmp_path):
+    path = tmp_path / "MOTION.yaml"
+    path.write_text(MOTION)
+    arm = session.arm
+    m = load_motion(path, arm)
+    assert m.name == "wave" and len(m.keyframes) == 3 and m.keyframes[1].duration_s == 2.0
+    np.testing.assert_allclose(m.keyframes[0].q, np.radians([30, -20, 20, 0]))
+    out = tmp_path / "saved.yaml"
+    save_motion(m, out, arm)
+    m2 = load_motion(out, arm)
+    for a, b in zip(m.keyframes, m2.keyframes):
+        np.testing.assert_allclose(a.q, b.q, atol=1e-9)
+        assert a.duration_s == b.duration_s
+    q0 = np.zeros(arm.dof)
+    traj = plan_motion(m, arm, q0, session.v_max, session.a_max, 100.0)
+    np.testing.assert_allclose(traj.q[0], q0)
+    for kf in m.keyframes:  # every keyframe is a waypoint
+        assert np.min(np.max(np.abs(traj.q - kf.q), axis=1)) < 1e-12
+    assert np.all(np.diff(traj.t_s) > 0)
+    assert np.all(np.abs(traj.velocities()) <= session.v_max * 1.02)
+    assert np.all(np.abs(traj.accelerations()) <= session.a_max * 1.1)
+    assert np.all((traj.q >= arm.lower - 1e-12) & (traj.q <= arm.upper + 1e-12))
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("keyframes: []\n", "at least one keyframe"),
+    ("keyframes:\n  - joints: [1, 2]\n", "keyframes[0].joints: 4 numbers (waist, shoulder, elbow, wrist)"),
+    ("keyframes:\n  - joints: [0, 0, 500, 0]\n", "keyframes[0].joints[2]: elbow = 500 is outside its limits"),
+    ("keyframes:\n  - {joints: [0, 0, 0, 0], duration: -1}\n", "duration must be > 0 s"),
+    ("arm: ur5\nkeyframes:\n  - joints: [0, 0, 0, 0]\n", "the motion is for arm 'ur5'"),
+    ("frames: []\n", "a 'keyframes' list"),
+    ("keyframes: [\n", "not valid YAML"),
+])
+def test_bad_motion_files_fail_on_one_line_naming_the_key(session, tmp_path, text, fragment):
+    path = tmp_path / "m.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as exc:
+        load_motion(path, session.arm)
+    assert fragment in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_a_played_motion_ends_at_its_last_keyframe_on_the_servos(session):
+    arm = session.arm
+    m = Motion("m", (Keyframe(np.radians([20.0, -10.0, 10.0, 0.0])), Keyframe(np.radians([-10.0, 0.0, 5.0, 5.0]))))
+    traj = plan_motion(m, arm, session.read_joints(), session.v_max, session.a_max, 100.0)
+    rep = session.follow(traj, arm.fk(traj.q[-1])[:3, 3], tolerance_m=0.002, rate_hz=100.0)
+    assert rep.reached
+    np.testing.assert_allclose(servo_joints(session), m.keyframes[-1].q, atol=np.radians(0.2))
+
+
+# ---------------------------------------------------------------------------------------------- registers
+def test_registers_offer_no_item_that_would_cut_the_link_and_writes_follow_the_rules(session):
+    names = writable_names(session, 11)
+    assert "led" in names and "goal_position" in names
+    assert not {"id", "baud_rate", "present_position", "model_number"} & set(names)
+    rows = {r.register: r for r in read_table(session, 11)}
+    assert rows["model_number"].value == 1020 and rows["model_number"].access == "R"
+    assert rows["present_position"].unit == "rad"
+    assert "led := 1" in write_register(session, 11, "LED", 1)
+    assert session.sim.servo(11).get(Register.LED) == 1
+    with pytest.raises(Exception, match="read-only"):
+        write_register(session, 11, "present_position", 5)
+
+
+# ---------------------------------------------------------------------------------------------- pages and token
+def test_only_the_controlling_page_may_move_and_loopback_needs_no_token(session):
+    from robokin.panel import Panel, is_loopback
+
+    assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost")
+    assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.5")
+    panel = Panel(session, http_port=0)
+    try:
+        assert panel.token is None and panel.check_token(None)
+        assert panel.url == f"http://127.0.0.1:{panel.http_port}/"
+        panel.controller_id = 7
+        before = len(session.sim.log)
+        assert "watching" in panel.jog(8, np.zeros(4))
+        assert "watching" in panel.move_to(8, np.array([0.2, 0.0, 0.1]), False)
+        with pytest.raises(RuntimeError, match="watching"):
+            panel.torque(8, False)
+        assert not panel.runner.busy
+        assert [i for i in list(session.sim.log)[before:] if i.inst in (0x03, 0x83)] == []
+        q_goal = np.radians([10.0, 0.0, 0.0, 0.0])
+        assert panel.jog(7, q_goal) is None  # the controller may
+        wait_for(lambda: not panel.runner.busy, "the jog to finish")
+        np.testing.assert_allclose(servo_joints(session), q_goal, atol=np.radians(0.2))
+    finally:
+        panel.close()
+
+
+def test_off_loopback_the_url_carries_a_random_token(session):
+    from robokin.panel import Panel
+
+    panel = Panel(session, host="127.0.0.1", http_port=0, token="s3cret")
+    try:
+        assert panel.url.endswith(f"/?websocket=ws://127.0.0.1:{panel.http_port}/?token=s3cret")
+        assert panel.check_token("s3cret") and not panel.check_token("s3cre") and not panel.check_token(None)
+    finally:
+        panel.close()
+
+
+# ---------------------------------------------------------------------------------------------- CLI
+def test_panel_cli_bad_input_is_one_line_exit_2(capsys):
+    assert run(["panel", str(OMX), "--sim", "--http-port", "70000"]) == 2
+    assert "--http-port must be 0..65535" in capsys.readouterr().err
+    assert run(["panel", str(OMX), "--sim", "--calibration", "cal.yaml"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--calibration" in err and "not yet supported" in err and "\n" not in err
+    assert run(["panel", str(OMX), "--sim", "--port", "/dev/ttyUSB0"]) == 2
+    assert "not allowed with argument" in capsys.readouterr().err
