@@ -163,3 +163,28 @@ def test_panel_cli_bad_input_is_one_line_exit_2(capsys):
     assert "--calibration" in err and "not yet supported" in err and "\n" not in err
     assert run(["panel", str(OMX), "--sim", "--port", "/dev/ttyUSB0"]) == 2
     assert "not allowed with argument" in capsys.readouterr().err
+
+
+def test_panel_verb_serves_the_page_until_sigterm():
+    """`robokin panel --sim` prints the URL, serves viser's page there, and stops cleanly on SIGTERM."""
+    import signal
+    import subprocess
+    import sys
+    import urllib.request
+
+    proc = subprocess.Popen([sys.executable, "-m", "robokin", "panel", str(OMX), "--sim", "--http-port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("robokin panel: openmanipulator_x on robokinsim://"), line
+        url = line.split("open ", 1)[1].split()[0]
+        assert url.startswith("http://127.0.0.1:")
+        with urllib.request.urlopen(url, timeout=30) as resp:
+            assert resp.status == 200 and b"<div id=\"root\">" in resp.read()
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 0
+        assert "robokin panel: stopped" in proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

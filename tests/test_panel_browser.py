@@ -25,7 +25,7 @@ ARTIFACTS = ROOT / "tests" / "artifacts"
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 BROWSER_ARGS = ["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-VIEWPORT = {"width": 960, "height": 660}
+VIEWPORT = {"width": 820, "height": 620}
 """Small enough to keep software WebGL cheap on two shared cores, large enough for the GUI panel."""
 WAIT_S = 30.0
 """Upper bound for any awaited condition (a loaded two-core machine); conditions usually hold in < 1 s."""
@@ -245,7 +245,7 @@ def test_stop_decelerates_and_holds(page, panel):
     q_start = servo_joints(session)
     start = session.arm.fk(q_start)[:3, 3] * 1000
     far = np.array([-20.0, 220.0, 60.0])
-    page.number("speed [mm/s]", 40)  # a move of seconds: time to press Stop on the way
+    page.number("speed [mm/s]", 80)  # a move of seconds: time to press Stop on the way
     for axis, v in zip("XYZ", far):
         page.number(f"{axis} [mm]", v)
     page.text("IK: solution")
@@ -277,7 +277,8 @@ def test_registers_by_name_read_write_and_errors_where_they_happen(page, panel):
     page.text("present_position")
     row = page.page.locator("tr").filter(has=page.page.locator("td", has_text="velocity_limit")).first
     vl = session.sim.servo(11).get(Register.VELOCITY_LIMIT)
-    assert " ".join(row.inner_text().split()) == f"44 velocity_limit {vl} {vl * 0.229 * 2 * np.pi / 60:.6g} rad/s RW EEPROM"
+    si = f"{vl * 0.229 * 2 * np.pi / 60:.6g} rad/s"  # 0.229 rpm a unit (e-manual)
+    assert " ".join(row.inner_text().split()) == f"44 velocity_limit {vl} {si} RW EEPROM"
     page.select("register", "led")
     page.number("value (raw)", 1)
     page.click("Write")
@@ -314,3 +315,29 @@ def test_a_page_without_the_token_sees_nothing_and_a_second_page_watches(browser
         assert other.errors == []
     finally:
         ctx.close()
+
+
+def test_motion_file_loads_plays_and_records(page, panel, tmp_path):
+    session = panel.session
+    path = tmp_path / "MOTION.yaml"
+    path.write_text("name: nod\nkeyframes:\n  - joints: [15, -10, 10, 0]\n  - joints: [-15, 0, 0, 10]\n")
+    page.tab("Motions")
+    page.type_text("file", str(path))
+    page.click("Load")
+    page.text("nod: 2 keyframe(s)")
+    page.click("Preview on ghost")
+    page.text("preview: ")
+    page.click("Play")
+    page.text("played [")
+    np.testing.assert_allclose(servo_joints(session), np.radians([-15, 0, 0, 10]), atol=np.radians(0.2))
+    page.click("Record keyframe")
+    page.text("recorded keyframe 3")
+    out = tmp_path / "recorded.yaml"
+    page.type_text("file", str(out))
+    page.click("Save")
+    page.text("saved 3 keyframe(s)")
+    from robokin.panel.motions import load_motion
+
+    saved = load_motion(out, session.arm)
+    np.testing.assert_allclose(saved.keyframes[-1].q, servo_joints(session), atol=1e-5)
+    page.shot("motion")
