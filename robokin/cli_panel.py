@@ -51,6 +51,8 @@ def cmd_panel(args: argparse.Namespace) -> int:
                 print(f"robokin panel: bound to {args.host}: pages need the token {panel.token} "
                       "(it is in the URL above)", flush=True)
             print("robokin panel: Ctrl-C stops", file=sys.stderr, flush=True)
+            panel.on_report(lambda tab, text, error: print(f"robokin panel: {tab}: {'error: ' if error else ''}{text}",
+                                                          file=sys.stderr, flush=True))
             done.wait()
         finally:
             panel.close()

@@ -188,3 +188,34 @@ def test_panel_verb_serves_the_page_until_sigterm():
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_hardware_errors_are_reported_where_they_happen_and_a_reboot_clears_them():
+    from robokin.panel import Panel
+    from robokin.panel.registers import reboot
+
+    with connect(OMX, sim=True) as session:
+        panel = Panel(session, http_port=0)
+        reports: list[tuple[str, str, bool]] = []
+        panel.on_report(lambda *r: reports.append(r))
+        try:
+            panel.controller_id = 1
+            before = len(session.sim.log)
+            assert panel.jog(1, np.radians([60.0, 0.0, 0.0, 0.0])) is None
+            wait_for(lambda: len([i for i in list(session.sim.log)[before:] if i.inst == 0x83]) > 5, "the jog stream")
+            session.sim.servo(12).trip()  # overload mid-move
+            wait_for(lambda: reports, "the jog's outcome")
+            tab, text, error = reports[-1]
+            assert tab == "arm" and error
+            assert "servo 12 raised a hardware alert" in text and "reboot" in text and "\n" not in text
+            assert session.sim.servo(12).get(Register.HARDWARE_ERROR_STATUS) != 0
+            assert "rebooted" in reboot(session, 12)
+            assert session.sim.servo(12).get(Register.HARDWARE_ERROR_STATUS) == 0
+            session.sim.faults.silent = {13}  # a servo that stops answering shows in the live view
+            panel.joints_now()
+            assert "servo 13" in (panel.live_error or "")
+            session.sim.faults.silent = set()
+            panel.joints_now()
+            assert panel.live_error is None
+        finally:
+            panel.close()

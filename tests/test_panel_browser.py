@@ -82,8 +82,15 @@ class Page:
         page.on("pageerror", lambda e: self.errors.append(str(e)))
 
     def text(self, fragment: str, timeout_s: float = WAIT_S):
+        """Wait for ``fragment`` to show; on a timeout, keep a screenshot and say what the page shows."""
         loc = self.page.get_by_text(fragment).first
-        loc.wait_for(timeout=timeout_s * 1000)
+        try:
+            loc.wait_for(timeout=timeout_s * 1000)
+        except Exception:
+            shot = self.shot("failed_" + "".join(c if c.isalnum() else "_" for c in fragment)[:40])
+            shown = " | ".join(" ".join(t.split()) for t in self.page.locator("p").all_inner_texts())
+            raise AssertionError(f"{fragment!r} did not show in {timeout_s:.0f} s (screenshot {shot}); "
+                                 f"the page shows: {shown[:1500]}") from None
         return loc
 
     def tab(self, name: str) -> None:

@@ -8,6 +8,7 @@ ignored, so only a person's input moves the arm.
 from __future__ import annotations
 
 import threading
+import traceback
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -307,7 +308,9 @@ class ClientPanel:
             target, linear, speed_m_s = job
             try:
                 q_goal, path = self.panel.preview(target, linear, speed_m_s)
-            except (RobokinError, ValueError) as exc:
+            except Exception as exc:  # RobokinError: the reason; anything else must not end the previews
+                if not isinstance(exc, (RobokinError, ValueError)):
+                    traceback.print_exc()
                 self.ghost_q = None
                 self.ghost.set_visible(False)
                 self.ik_status.content = f"⚠ **no solution: {exc}**"

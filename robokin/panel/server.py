@@ -21,6 +21,7 @@ import socket
 import threading
 import time
 import traceback
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -33,6 +34,9 @@ from robokin.panel.controls import ClientPanel
 from robokin.session import DEFAULT_RATE_HZ, ArmSession, MotionError, MoveInterruptedError
 
 DEFAULT_LIVE_RATE_HZ = 25.0
+
+# A page that closes while its handles are being updated makes viser warn once per update; nothing is lost.
+warnings.filterwarnings("ignore", message="Queued a GuiUpdateMessage on a closed connection")
 
 
 def is_loopback(host: str) -> bool:
@@ -133,6 +137,7 @@ class Panel:
         self.live_rate_hz = live_rate_hz
         self.motion_dir = motion_dir or Path.cwd()
         self.runner = MotionRunner(self._report, self._after_motion)
+        self._report_cbs: list[Callable[[str, str, bool], None]] = []
         self._views: dict[int, ClientPanel] = {}
         self._views_lock = threading.RLock()
         self.controller_id: int | None = None
@@ -175,7 +180,8 @@ class Panel:
         self.session.stop()
         self.runner.join(5.0)
         self._live.join(2.0)
-        self._server.stop()
+        with contextlib.redirect_stdout(io.StringIO()):
+            self._server.stop()
 
     # ------------------------------------------------------------------------------------------ pages
     def _presented_token(self, client: viser.ClientHandle) -> str | None:
@@ -278,7 +284,13 @@ class Panel:
                 t_next = time.perf_counter()
 
     # ------------------------------------------------------------------------------------------ motion
+    def on_report(self, cb: Callable[[str, str, bool], None]) -> None:
+        """Also send every motion outcome ``(tab, text, error)`` to ``cb`` (the CLI logs them)."""
+        self._report_cbs.append(cb)
+
     def _report(self, tab: str, text: str, error: bool) -> None:
+        for cb in self._report_cbs:
+            cb(tab, text, error)
         for v in self.views():
             v.show(tab, text, error)
 
