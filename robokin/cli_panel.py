@@ -39,7 +39,8 @@ def cmd_panel(args: argparse.Namespace) -> int:
         try:
             panel = Panel(session, host=args.host, http_port=args.http_port)
         except OSError as exc:
-            raise PanelCliError(f"--host {args.host}: {exc.strerror or exc}", 2) from None
+            raise PanelCliError(f"--host {args.host}: cannot bind there ({exc.strerror or exc}); give an address "
+                                "of this machine, e.g. 127.0.0.1 or 0.0.0.0", 2) from None
         done = threading.Event()
         old = {sig: signal.signal(sig, lambda *_: done.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
         try:

@@ -150,6 +150,7 @@ def test_off_loopback_the_url_carries_a_random_token(session):
     try:
         assert panel.url.endswith(f"/?websocket=ws://127.0.0.1:{panel.http_port}/?token=s3cret")
         assert panel.check_token("s3cret") and not panel.check_token("s3cre") and not panel.check_token(None)
+        assert panel._server.request_share_url() is None  # no public share tunnel, whatever a page asks
     finally:
         panel.close()
 
@@ -163,6 +164,9 @@ def test_panel_cli_bad_input_is_one_line_exit_2(capsys):
     assert "--calibration" in err and "not yet supported" in err and "\n" not in err
     assert run(["panel", str(OMX), "--sim", "--port", "/dev/ttyUSB0"]) == 2
     assert "not allowed with argument" in capsys.readouterr().err
+    assert run(["panel", str(OMX), "--sim", "--host", "192.0.2.1", "--http-port", "0"]) == 2  # not ours
+    err = capsys.readouterr().err.strip()
+    assert "--host 192.0.2.1: cannot bind there" in err and "\n" not in err
 
 
 def test_panel_verb_serves_the_page_until_sigterm():

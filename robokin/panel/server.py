@@ -49,6 +49,14 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+def check_bindable(host: str) -> None:
+    """Raise OSError now if ``host`` is no address of this machine (viser would retry ports forever)."""
+    infos = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)
+    family, _, _, _, addr = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as sock:
+        sock.bind(addr)
+
+
 def describe_error(exc: BaseException) -> str:
     """One line for a page: what stopped and where the arm is."""
     if isinstance(exc, MoveInterruptedError):
@@ -143,7 +151,11 @@ class Panel:
         self.controller_id: int | None = None
         self._stop = threading.Event()
         self.achieved_rate_hz = 0.0
+        """The live loop's redraw rate (Hz, smoothed) while pages are open."""
+        self.live_ticks = 0
+        """Redraws of the live arm so far (one per loop pass with pages open)."""
         self.live_error: str | None = None
+        check_bindable(host)
         with contextlib.redirect_stdout(io.StringIO()):  # viser prints its own banner; we print the URL
             self._server = viser.ViserServer(host=host, port=http_port,
                                              label=label or f"robokin · {self.arm.name}", verbose=False)
@@ -265,6 +277,7 @@ class Panel:
                 t_next = time.perf_counter()
                 continue
             q = self.joints_now()
+            self.live_ticks += 1
             for v in views:
                 try:
                     v.update_live(q)
