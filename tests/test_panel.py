@@ -223,3 +223,27 @@ def test_hardware_errors_are_reported_where_they_happen_and_a_reboot_clears_them
             assert panel.live_error is None
         finally:
             panel.close()
+
+
+def test_stop_pressed_while_a_move_is_planned_still_stops_it():
+    """Stop between Move and the first streamed goal (IK and planning) must not be lost."""
+    from robokin.panel import Panel
+
+    with connect(OMX, sim=True) as session:
+        panel = Panel(session, http_port=0)
+        reports: list[tuple[str, str, bool]] = []
+        panel.on_report(lambda *r: reports.append(r))
+        try:
+            panel.controller_id = 1
+            with session.lock:  # hold the bus: the move cannot start streaming yet
+                assert panel.move_to(1, np.array([0.15, 0.15, 0.1]), False, speed_m_s=0.05) is None
+                wait_for(lambda: panel.runner.busy, "the move to be under way")
+                assert not session.moving
+                panel.stop()
+            wait_for(lambda: reports, "the move's outcome")
+            tab, text, error = reports[-1]
+            assert tab == "target" and error and text.startswith("stopped: interrupted"), text
+            p = session.arm.fk(servo_joints(session))[:3, 3]
+            assert np.linalg.norm(p - [0.15, 0.15, 0.1]) > 0.05  # nowhere near the target
+        finally:
+            panel.close()

@@ -351,9 +351,20 @@ class Panel:
         return self.runner.start("motion", "motions", run)
 
     def stop(self) -> None:
-        """Stop whatever moves (any page may): it decelerates within the limits and holds."""
+        """Stop whatever moves (any page may): it decelerates within the limits and holds. Pressed while a move
+        is still being planned, the move is stopped as soon as it starts streaming."""
         self.runner.drop_pending()
         self.session.stop()
+        if self.runner.busy and not self.session.moving:
+            threading.Thread(target=self._stop_once_moving, name="panel-stop", daemon=True).start()
+
+    def _stop_once_moving(self, timeout_s: float = 5.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while self.runner.busy and time.monotonic() < deadline:
+            if self.session.moving:
+                self.session.stop()
+                return
+            time.sleep(0.002)
 
     def torque(self, client_id: int | None, on: bool) -> str:
         why = self._refuse_watcher(client_id)
