@@ -25,6 +25,8 @@ if TYPE_CHECKING:
 
     from robokin.panel.server import Panel
 
+GHOST_MIN_RAD = 1e-3
+"""The ghost shows only a solution at least this far (rad / m, any joint) from where the arm is."""
 SLIDER_FOLLOW_STEPS = 5
 """Sliders follow the arm when it is more than this many slider steps away from them."""
 
@@ -317,9 +319,11 @@ class ClientPanel:
                 self.move_btn.disabled = True
                 continue
             self.ghost_q = q_goal
-            self.ghost.set_visible(True)
+            here = self.panel.session.last_joints
+            moves = here is None or float(np.max(np.abs(q_goal - here))) > GHOST_MIN_RAD
+            self.ghost.set_visible(moves)  # a ghost on top of the arm would only hide it
             self.ghost.update(q_goal)
-            self.ghost.show_path(path)
+            self.ghost.show_path(path if moves else None)
             joints = ", ".join(f"{n} {_fmt(v)}" for n, v in zip(self.arm.joint_names,
                                                                   self._spec.to_config_units(q_goal)))
             self.ik_status.content = f"IK: solution ({joints}); tool path {len(path)} points"

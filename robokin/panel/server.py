@@ -22,6 +22,7 @@ import threading
 import time
 import traceback
 import warnings
+from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 
@@ -151,7 +152,7 @@ class Panel:
         self.controller_id: int | None = None
         self._stop = threading.Event()
         self.achieved_rate_hz = 0.0
-        """The live loop's redraw rate (Hz, smoothed) while pages are open."""
+        """The live loop's redraw rate over about the last second (Hz) while pages are open."""
         self.live_ticks = 0
         """Redraws of the live arm so far (one per loop pass with pages open)."""
         self.live_error: str | None = None
@@ -166,8 +167,11 @@ class Panel:
         self._server.scene.set_up_direction("+z")
         size = max(self.arm.reach_m, 0.1)
         centre = self.arm.reach_centre_m
-        self._server.initial_camera.position = tuple(centre + np.array([1.1, 0.9, 0.7]) * size)
-        self._server.initial_camera.look_at = tuple(centre)
+        view = np.array([1.1, 0.9, 0.7]) * size  # from the arm towards the camera
+        right = np.cross(-view, [0.0, 0.0, 1.0])
+        aside = 0.35 * size * right / np.linalg.norm(right)  # the arm left of the GUI panel on the right
+        self._server.initial_camera.position = tuple(centre + view + aside)
+        self._server.initial_camera.look_at = tuple(centre + aside)
         self._server.on_client_connect(self._on_connect)
         self._server.on_client_disconnect(self._on_disconnect)
         self._live = threading.Thread(target=self._live_loop, name="panel-live", daemon=True)
@@ -268,11 +272,11 @@ class Panel:
     def _live_loop(self) -> None:
         period = 1.0 / self.live_rate_hz
         t_next = time.perf_counter()
-        t_prev = None
+        ticks: deque[float] = deque(maxlen=max(2, round(self.live_rate_hz)))  # about the last second
         while not self._stop.is_set():
             views = self.views()
             if not views:
-                t_prev = None
+                ticks.clear()
                 self._stop.wait(0.1)
                 t_next = time.perf_counter()
                 continue
@@ -283,12 +287,9 @@ class Panel:
                     v.update_live(q)
                 except Exception:  # a page that went away mid-update
                     continue
-            now = time.perf_counter()
-            if t_prev is not None:
-                inst = 1.0 / max(now - t_prev, 1e-6)
-                self.achieved_rate_hz = inst if self.achieved_rate_hz == 0 else \
-                    0.9 * self.achieved_rate_hz + 0.1 * inst
-            t_prev = now
+            ticks.append(time.perf_counter())
+            if len(ticks) > 1:
+                self.achieved_rate_hz = (len(ticks) - 1) / max(ticks[-1] - ticks[0], 1e-6)
             t_next += period
             wait = t_next - time.perf_counter()
             if wait > 0:
