@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from PIL import Image  # pillow comes with viser (imageio)
 
 from drivers.control_table import Register
 from robokin.session import connect
@@ -38,7 +37,10 @@ def _launch():
         pytest.skip("browser tests: Playwright for Python is not installed (pip install playwright)")
     if not Path(CHROMIUM).exists():
         pytest.skip(f"browser tests: no chromium at {CHROMIUM} (apt-get install chromium)")
-    pw = sync_playwright().start()
+    try:
+        pw = sync_playwright().start()
+    except Exception as exc:  # Playwright's driver cannot run here
+        pytest.skip(f"browser tests: Playwright would not start: {str(exc).splitlines()[0]}")
     try:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
     except Exception as exc:  # a browser that cannot start here: say so and skip
@@ -180,6 +182,8 @@ def test_page_loads_without_console_errors_and_draws_the_arm(page, panel):
     wait_for(lambda: panel.achieved_rate_hz > 0, "the live loop")
     box = page.page.locator("canvas").first.bounding_box()
     assert box and box["width"] > 100 and box["height"] > 100
+
+    from PIL import Image  # pillow: in the test extra (and a dependency of viser's imageio)
 
     def drawn() -> bool:
         png = page.page.screenshot(clip=box)  # the canvas region, as the user sees it
