@@ -20,8 +20,12 @@ from drivers.errors import DriverError
 from robokin import __version__
 from robokin.arm import Arm, load_arm
 from robokin.cli_bus import BusCliError, add_bus_verbs, exit_code
+from robokin.cli_calibrate import add_calibrate_verbs
+from robokin.cli_kincal import add_kincal_verbs
 from robokin.cli_move import MoveCliError, add_move_verbs
 from robokin.cli_panel import add_panel_verbs
+from robokin.cli_plot import add_plot_verbs
+from robokin.cli_sim import add_sim_verbs
 from robokin.console import console
 from robokin.errors import ConfigError, JointValueError, RobokinError, TargetError
 from robokin.ik.result import IKOptions, Solver
@@ -286,7 +290,8 @@ def build_parser() -> _Parser:
                "  robokin sim-bus configs/openmanipulator_x.yaml --link /tmp/omx &   # a simulated arm\n"
                "  robokin scan --port /tmp/omx --json\n"
                "  robokin servo /tmp/omx 11 get present_position\n"
-               "Exit codes: 0 ok, 1 not achievable (e.g. unreachable target), 2 bad input.",
+               "Exit codes: 0 ok; 1 could not be done (an unreachable target, a refusal, a servo or the port\n"
+               "failing: the message names it); 2 bad input; 130 interrupted (Ctrl-C: the arm decelerated and holds).",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--version", action="version", version=f"robokin {__version__}")
     sub = p.add_subparsers(dest="verb", metavar="VERB", parser_class=_Parser)
@@ -334,6 +339,10 @@ def build_parser() -> _Parser:
     i.set_defaults(func=cmd_ik)
     add_move_verbs(sub)
     add_bus_verbs(sub)
+    add_kincal_verbs(sub)
+    add_calibrate_verbs(sub)
+    add_sim_verbs(sub)
+    add_plot_verbs(sub)
     add_panel_verbs(sub)
     return p
 
@@ -369,6 +378,9 @@ def run(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return EXIT_OK
+    except OSError as exc:  # a file or device the OS refused, outside any driver
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
 
 
 def main() -> None:

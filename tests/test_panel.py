@@ -159,9 +159,9 @@ def test_off_loopback_the_url_carries_a_random_token(session):
 def test_panel_cli_bad_input_is_one_line_exit_2(capsys):
     assert run(["panel", str(OMX), "--sim", "--http-port", "70000"]) == 2
     assert "--http-port must be 0..65535" in capsys.readouterr().err
-    assert run(["panel", str(OMX), "--sim", "--calibration", "cal.yaml"]) == 2
+    assert run(["panel", str(OMX), "--sim", "--calibration", "no-such-cal.yaml"]) == 2  # handed to connect()
     err = capsys.readouterr().err.strip()
-    assert "--calibration" in err and "not yet supported" in err and "\n" not in err
+    assert "no-such-cal.yaml" in err and "calibration" in err and "\n" not in err
     assert run(["panel", str(OMX), "--sim", "--port", "/dev/ttyUSB0"]) == 2
     assert "not allowed with argument" in capsys.readouterr().err
     assert run(["panel", str(OMX), "--sim", "--host", "192.0.2.1", "--http-port", "0"]) == 2  # not ours
