@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import inspect
 import signal
 import sys
 import threading
 from typing import Any
 
-from robokin.cli_move import MoveCliError
-from robokin.session import connect
+from robokin.cli_move import MoveCliError, _session
 
 
 class PanelCliError(MoveCliError):
@@ -20,21 +18,12 @@ class PanelCliError(MoveCliError):
         super().__init__(message, code)
 
 
-def _connect(args: argparse.Namespace):
-    kwargs: dict[str, Any] = {"port": args.port, "sim": args.sim, "baudrate": args.baudrate}
-    if args.calibration is not None:
-        if "calibration" not in inspect.signature(connect).parameters:
-            raise PanelCliError("--calibration: not yet supported by this robokin (no calibration in the session)")
-        kwargs["calibration"] = args.calibration
-    return connect(args.config, **kwargs)
-
-
 def cmd_panel(args: argparse.Namespace) -> int:
     if not 0 <= args.http_port <= 65535:
         raise PanelCliError(f"--http-port must be 0..65535, got {args.http_port}")
     from robokin.panel.server import Panel  # viser loads only for this verb
 
-    session = _connect(args)
+    session = _session(args)  # as move/pose/home: --port | --sim, --calibration, --sim-mounting
     try:
         try:
             panel = Panel(session, host=args.host, http_port=args.http_port)
@@ -81,7 +70,10 @@ def add_panel_verbs(sub: Any) -> None:
     where.add_argument("--port", metavar="PATH", help="serial device or sim-bus link (default: the config's bus.port)")
     where.add_argument("--sim", action="store_true", help="an in-process simulated bus built from the config")
     p.add_argument("--baudrate", type=int, metavar="B", help="bit/s (default: the config's, else 1000000)")
-    p.add_argument("--calibration", metavar="FILE", help="a calibration file for the session")
+    p.add_argument("--calibration", metavar="FILE", help="servo calibration file (default: the config's "
+                                                          "calibration.file; see 'robokin calibrate')")
+    p.add_argument("--sim-mounting", metavar="M.yaml", help="with --sim: mount the simulated servos as M.yaml "
+                                                            "says (joints: {NAME: {zero_tick, direction}})")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to bind (default 127.0.0.1; any other needs the printed token)")
     p.add_argument("--http-port", type=int, default=8080, metavar="N",
