@@ -10,21 +10,27 @@
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
 from robokin.chain import Chain
 from robokin.config import load_arm_spec
 from robokin.errors import JointValueError, TargetError
+from robokin.ik import compiled
 from robokin.ik.analytic import ClosedForm, Planar2R, WaistPlanar, fit_to_limits_batch
 from robokin.ik.batch import solve_batch
-from robokin.ik.numeric import search
-from robokin.ik.result import IKOptions, IKResult, Target
+from robokin.ik.numeric import NEAR, search, search_compiled
+from robokin.ik.result import IKOptions, IKResult, Solver, Target
 from robokin.spec import ArmSpec
 
 _DEFAULT_OPTIONS = IKOptions()
+_EYE3 = np.eye(3)
+FIRST_RESTARTS = 3
+"""Restarts the compiled kernel tries in the same call as the seed's search (then the time limit is checked)."""
 
 
 def _fit_to_limits(q: list[float], revolute: list[bool], lower: list[float], upper: list[float],
@@ -71,6 +77,10 @@ class Arm:
         self._rev = self.chain.revolute.tolist()
         self._lo = self.chain.lower.tolist()
         self._hi = self.chain.upper.tolist()
+        self._seed = (self.chain.lower + self.chain.upper) / 2
+        self._centre_list = self._reach_centre.tolist()
+        self._kparams_for: IKOptions | None = None
+        self._kparams: tuple = ()
 
     # ------------------------------------------------------------------ description
     @property
@@ -146,7 +156,7 @@ class Arm:
         Zero joints are often a singular, stretched-out pose (the Panda's is) from which numerical IK
         needs more restarts; mid-range measured best on the benchmark arms (BENCHMARKS.md).
         """
-        return (self.chain.lower + self.chain.upper) / 2
+        return self._seed.copy()
 
     # ------------------------------------------------------------------ kinematics
     def fk(self, q: np.ndarray | list[float]) -> np.ndarray:
@@ -190,7 +200,7 @@ class Arm:
         return replace(opts, **overrides) if overrides else opts
 
     def _unreachable(self, position_m: np.ndarray, tol_m: float) -> str | None:
-        dist = float(np.linalg.norm(position_m - self._reach_centre))
+        dist = math.dist(position_m.tolist(), self._centre_list)
         if dist > self._reach + tol_m:
             return (f"unreachable: the target is {dist:.6g} m from the first joint, beyond the arm's "
                     f"reach of {self._reach:.6g} m")
@@ -208,7 +218,7 @@ class Arm:
         """
         opts = self._options(options, overrides)
         tgt = Target.from_array(target)
-        q_seed = self.ik_seed if q0 is None else self.check_q(q0, within_limits=True, what="q0")
+        q_seed = self._seed if q0 is None else self.check_q(q0, within_limits=True, what="q0")
         if q_seed.ndim != 1:
             raise JointValueError(f"q0 must be one joint vector of {self.dof} values")
         why = self._unreachable(tgt.position_m, opts.tol_m)
@@ -219,7 +229,15 @@ class Arm:
         closed = self._ik_closed_form(tgt, q_seed, opts, all_solutions) if opts.closed_form else None
         if closed is not None:
             return closed
-        out = search(self.chain, tgt, q_seed, opts, want_all=all_solutions)
+        kernel = compiled.for_solve() if opts.solver is Solver.LM else None
+        if kernel is not None and not all_solutions:
+            return self._ik_compiled(kernel, tgt, q_seed, opts)
+        if kernel is not None:
+            out = search_compiled(kernel, self.chain, tgt, q_seed, opts, want_all=all_solutions)
+        else:
+            t0 = time.perf_counter()
+            out = search(self.chain, tgt, q_seed, opts, want_all=all_solutions)
+            compiled.note_python_time(t0)
         sols = self._nearest_first([q for q, _, _ in out.solutions], q_seed)
         if sols:
             q, success, reason = sols[0], True, "converged"
@@ -234,6 +252,49 @@ class Arm:
                         orientation_error=None if tgt.position_only else ang,
                         iterations=out.iterations, reason=reason, searches=out.searches,
                         method=opts.solver.value, solutions=tuple(sols))
+
+    def _ik_compiled(self, kernel: ModuleType, tgt: Target, q_seed: np.ndarray, opts: IKOptions) -> IKResult:
+        """:meth:`ik`'s numerical search on the compiled kernel, in one call for the usual case (the seed's
+        search and the first :data:`FIRST_RESTARTS` restarts); further restarts in blocks, with the time
+        limit checked between them. The same seeds and answers as :func:`robokin.ik.numeric.search`."""
+        t_start = time.perf_counter()
+        if opts is not self._kparams_for:
+            self._kparams = (float(opts.tol_m), float(opts.tol_rad), int(opts.max_iterations), int(opts.patience),
+                             float(opts.progress), float(opts.error_damping), float(opts.damping), NEAR)
+            self._kparams_for = opts
+        params = self._kparams
+        L, modified, B, Tt = self.chain.packed
+        lower, upper = self.chain.lower, self.chain.upper
+        restarts = self.chain.restart_seeds(opts.seed, opts.max_searches - 1)
+        pose = tgt.rotation is not None
+        R_t = tgt.rotation if pose else _EYE3
+        first = min(FIRST_RESTARTS, len(restarts))
+        q, ok, pos, ang, iterations, searches, best = kernel.solve_one(
+            L, modified, B, Tt, lower, upper, tgt.position_m, R_t, pose, q_seed, restarts, first, *params)
+        reason = "converged"
+        if not ok:
+            done, block = first, 2 * FIRST_RESTARTS
+            sol_q, sol_err = np.empty((1, self.dof)), np.empty((1, 2))
+            reason = ""
+            while done < len(restarts):
+                if time.perf_counter() - t_start > opts.timeout_s:
+                    reason = f"no solution within the time limit ({opts.timeout_s:g} s, {searches} searches)"
+                    break
+                chunk = restarts[done:done + block]
+                k, it, se = kernel.search(L, modified, B, Tt, lower, upper, tgt.position_m, R_t, pose, chunk,
+                                          len(chunk), *params, False, sol_q, sol_err, best)
+                iterations, searches, done, block = iterations + it, searches + se, done + len(chunk), 2 * block
+                if k:
+                    kernel.fit_nearest(sol_q[0], L, lower, upper, q_seed, q)
+                    ok, pos, ang, reason = True, sol_err[0, 0], sol_err[0, 1], "converged"
+                    break
+            if not ok:
+                q, pos, ang = best[:self.dof].copy(), best[self.dof], best[self.dof + 1]
+                reason = reason or (f"no solution in {searches} searches of up to {opts.max_iterations} "
+                                    "iterations inside the joint limits")
+        return IKResult(q=q, success=ok, position_error=float(pos), orientation_error=float(ang) if pose else None,
+                        iterations=int(iterations), reason=reason, searches=int(searches), method="lm",
+                        solutions=(q,) if ok else ())
 
     def _errors(self, q: np.ndarray, tgt: Target) -> tuple[float, float | None]:
         """Position error (m) and, for a pose, rotation angle (rad) of the tool at ``q``."""

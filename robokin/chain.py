@@ -66,6 +66,35 @@ class Chain:
         self._ops = self._compile_ops()
         self._rev_list = [bool(r) for r in self.revolute]
         self._all_revolute = bool(np.all(self.revolute))
+        self.packed = self._pack()
+        self._restarts: dict[tuple[int, int], np.ndarray] = {}
+
+    def restart_seeds(self, seed: int, count: int) -> np.ndarray:
+        """The random restart vectors of IK, (count, n) uniform inside the limits from
+        ``numpy.random.default_rng(seed)`` — row i is what the i-th ``rng.random(n)`` draw gives — kept, since
+        every solve with the same seed restarts from the same vectors (do not write to them)."""
+        key = (seed, count)
+        R = self._restarts.get(key)
+        if R is None:
+            if len(self._restarts) > 16:
+                self._restarts.clear()
+            R = self.lower + np.random.default_rng(seed).random((count, self.n)) * (self.upper - self.lower)
+            self._restarts[key] = R
+        return R
+
+    def _pack(self) -> tuple[np.ndarray, int, np.ndarray, np.ndarray]:
+        """The chain for the compiled kernel (:mod:`robokin.ik._jit`): ``(L, modified, T_world_base,
+        T_flange_tool)``, ``L`` (n, 6) rows ``revolute, theta0, d0, a, cos alpha, sin alpha`` with the scalar
+        kernel's exact-zero twists (``cos alpha`` = 1, ``sin alpha`` = 0 when untwisted; 0 when a right angle)."""
+        L = np.empty((self.n, 6))
+        for i, (rev, th0, d0, a, ca, sa) in enumerate(self._links):
+            if abs(sa) < 1e-15 and ca > 0:
+                ca, sa = 1.0, 0.0
+            elif abs(ca) < 1e-15:
+                ca = 0.0
+            L[i] = (1.0 if rev else 0.0, th0, d0, a, ca, sa)
+        return (L, 1 if self.modified else 0, np.ascontiguousarray(self.T_world_base),
+                np.ascontiguousarray(self.T_flange_tool))
 
     # ------------------------------------------------------------------ scalar kernel
     def _compile_ops(self) -> list[tuple]:

@@ -135,12 +135,11 @@ class SearchOutcome:
         self.reason = ""
 
 
-def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, want_all: bool = False,
-           rng: np.random.Generator | None = None) -> SearchOutcome:
+def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, want_all: bool = False
+           ) -> SearchOutcome:
     """Run searches from ``q0`` then random seeds until one converges (or, ``want_all``, until the budget
     is spent); return every converged vector (m-error, rad-error) and the best attempt."""
     lower, upper = chain.lower.tolist(), chain.upper.tolist()
-    lower_a, span_a = chain.lower, chain.upper - chain.lower
     p_t = tuple(target.position_m.tolist())
     R_t = None if target.rotation is None else tuple(map(tuple, target.rotation.T.tolist()))
     position_only = R_t is None
@@ -149,7 +148,6 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
     out = SearchOutcome()
     deadline = time.perf_counter() + opts.timeout_s
     seed = [min(max(v, lo), hi) for v, lo, hi in zip(q0.tolist(), lower, upper)]
-    n = chain.n
     patience, max_iterations = opts.patience, opts.max_iterations
     near_m, near_rad = NEAR * tol_m, NEAR * tol_rad
     best_total, best = math.inf, None
@@ -182,9 +180,9 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
         if time.perf_counter() > deadline:
             timed_out = True
             break
-        if rng is None:  # made only when a restart is needed: creating a Generator costs ~7 µs
-            rng = np.random.default_rng(opts.seed)
-        seed = (lower_a + rng.random(n) * span_a).tolist()
+        if out.searches >= opts.max_searches:
+            break
+        seed = chain.restart_seeds(opts.seed, opts.max_searches - 1)[out.searches - 1].tolist()
     if best is not None:
         out.best_q, out.best_pos, out.best_angle = np.array(best[0]), best[1], best[2]
     if out.solutions:
@@ -195,3 +193,54 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
         out.reason = (f"no solution in {out.searches} searches of up to {opts.max_iterations} iterations "
                       "inside the joint limits")
     return out
+
+
+def search_compiled(kernel, chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *,
+                    want_all: bool = False) -> SearchOutcome:
+    """:func:`search` (LM) on the compiled kernel (:mod:`robokin.ik._jit`): the same seeds — ``q0``,
+    then the random restarts of ``default_rng(opts.seed)``, drawn only if the first search fails — and
+    the same answers. The time limit is checked between blocks of restarts."""
+    L, modified, B, Tt = chain.packed
+    lower, upper = chain.lower, chain.upper
+    n = chain.n
+    pose = target.rotation is not None
+    R_t = target.rotation if pose else _NO_ROTATION
+    sol_q = np.empty((1 if not want_all else opts.max_searches, n))
+    sol_err = np.empty((sol_q.shape[0], 2))
+    best = np.empty(n + 3)
+    best[n + 2] = math.inf
+    seeds = np.minimum(np.maximum(q0, lower), upper).reshape(1, n)
+    args = (float(opts.tol_m), float(opts.tol_rad), int(opts.max_iterations), int(opts.patience),
+            float(opts.progress), float(opts.error_damping), float(opts.damping), NEAR, bool(want_all))
+    k, iterations, searches = kernel.search(L, modified, B, Tt, lower, upper, target.position_m, R_t, pose, seeds,
+                                            1, *args, sol_q, sol_err, best)
+    timed_out = False
+    if (k == 0 or want_all) and opts.max_searches > 1:
+        deadline = time.perf_counter() + opts.timeout_s
+        restarts = chain.restart_seeds(opts.seed, opts.max_searches - 1)
+        done = 0
+        block = 4
+        while done < restarts.shape[0] and (k == 0 or want_all):
+            if time.perf_counter() > deadline:
+                timed_out = True
+                break
+            chunk = restarts[done:done + block]
+            got, it, se = kernel.search(L, modified, B, Tt, lower, upper, target.position_m, R_t, pose, chunk,
+                                        chunk.shape[0], *args, sol_q[k:], sol_err[k:], best)
+            k, iterations, searches, done = k + got, iterations + it, searches + se, done + chunk.shape[0]
+            block *= 2
+    out = SearchOutcome()
+    out.solutions = [(sol_q[i].copy(), float(sol_err[i, 0]), float(sol_err[i, 1])) for i in range(k)]
+    out.best_q, out.best_pos, out.best_angle = best[:n].copy(), float(best[n]), float(best[n + 1])
+    out.iterations, out.searches = int(iterations), int(searches)
+    if k:
+        out.reason = "converged"
+    elif timed_out:
+        out.reason = f"no solution within the time limit ({opts.timeout_s:g} s, {out.searches} searches)"
+    else:
+        out.reason = (f"no solution in {out.searches} searches of up to {opts.max_iterations} iterations "
+                      "inside the joint limits")
+    return out
+
+
+_NO_ROTATION = np.eye(3)

@@ -1,0 +1,386 @@
+"""The compiled kernel: FK, Jacobian, pose error and the LM search of :mod:`robokin.ik.numeric`, in numba.
+
+Imported only through :mod:`robokin.ik.compiled` (numba's import costs ~0.4 s, so nothing imports this at
+``import robokin``). Compiled functions are cached on disk (``cache=True``): the first use on a machine
+compiles them once (seconds), later processes load them.
+
+The arithmetic is the scalar kernel's (:meth:`robokin.chain.Chain.scalar_state`,
+:func:`robokin.ik.numeric.pose_error`, :func:`robokin.ik.numeric.lm_step`, :func:`robokin.ik.numeric.search`)
+operation for operation, so both paths give the same answers to rounding (tests/test_ik_compiled.py checks
+it). The chain comes packed by :meth:`robokin.chain.Chain.packed`: ``L`` (n, 6) rows ``revolute, theta0, d0,
+a, cos alpha, sin alpha`` (SI), ``modified`` (1 for Craig's convention), base and tool 4×4.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_PI_NEAR = math.pi - 1e-3
+
+
+@njit(cache=True, nogil=True)
+def state(L, modified, B, Tt, q, axes, origins, T):
+    """FK of ``q`` into ``T`` (4×4 world pose of the tool) with joint axes and origins (n, 3)."""
+    x0, x1, x2 = B[0, 0], B[1, 0], B[2, 0]
+    y0, y1, y2 = B[0, 1], B[1, 1], B[2, 1]
+    z0, z1, z2 = B[0, 2], B[1, 2], B[2, 2]
+    p0, p1, p2 = B[0, 3], B[1, 3], B[2, 3]
+    n = L.shape[0]
+    for j in range(n):
+        for step in range(2):
+            if (step == 0) != (modified == 1):  # T·J: J = Rz(theta)·Tz(d)
+                axes[j, 0], axes[j, 1], axes[j, 2] = z0, z1, z2
+                origins[j, 0], origins[j, 1], origins[j, 2] = p0, p1, p2
+                if L[j, 0] > 0.5:
+                    th, d = L[j, 1] + q[j], L[j, 2]
+                else:
+                    th, d = L[j, 1], L[j, 2] + q[j]
+                if d != 0.0:
+                    p0 += d * z0
+                    p1 += d * z1
+                    p2 += d * z2
+                c, s = math.cos(th), math.sin(th)
+                x0, y0 = c * x0 + s * y0, c * y0 - s * x0
+                x1, y1 = c * x1 + s * y1, c * y1 - s * x1
+                x2, y2 = c * x2 + s * y2, c * y2 - s * x2
+            else:  # T·X: X = Tx(a)·Rx(alpha)
+                a, ca, sa = L[j, 3], L[j, 4], L[j, 5]
+                if a != 0.0:
+                    p0 += a * x0
+                    p1 += a * x1
+                    p2 += a * x2
+                if sa != 0.0:
+                    y0, z0 = ca * y0 + sa * z0, ca * z0 - sa * y0
+                    y1, z1 = ca * y1 + sa * z1, ca * z1 - sa * y1
+                    y2, z2 = ca * y2 + sa * z2, ca * z2 - sa * y2
+    t0, t1, t2 = Tt[0, 3], Tt[1, 3], Tt[2, 3]
+    T[0, 3] = p0 + x0 * t0 + y0 * t1 + z0 * t2
+    T[1, 3] = p1 + x1 * t0 + y1 * t1 + z1 * t2
+    T[2, 3] = p2 + x2 * t0 + y2 * t1 + z2 * t2
+    for k in range(3):
+        r0, r1, r2 = Tt[0, k], Tt[1, k], Tt[2, k]
+        T[0, k] = x0 * r0 + y0 * r1 + z0 * r2
+        T[1, k] = x1 * r0 + y1 * r1 + z1 * r2
+        T[2, k] = x2 * r0 + y2 * r1 + z2 * r2
+    T[3, 0], T[3, 1], T[3, 2], T[3, 3] = 0.0, 0.0, 0.0, 1.0
+
+
+@njit(cache=True, nogil=True)
+def fk(L, modified, B, Tt, q):
+    """World pose (4, 4) of the tool at ``q``."""
+    n = L.shape[0]
+    T = np.empty((4, 4))
+    axes = np.empty((n, 3))
+    origins = np.empty((n, 3))
+    state(L, modified, B, Tt, q, axes, origins, T)
+    return T
+
+
+@njit(cache=True, nogil=True)
+def fk_many(L, modified, B, Tt, Q):
+    """World poses (N, 4, 4) of the tool at every row of ``Q`` (N, n)."""
+    n = L.shape[0]
+    out = np.empty((Q.shape[0], 4, 4))
+    axes = np.empty((n, 3))
+    origins = np.empty((n, 3))
+    for i in range(Q.shape[0]):
+        state(L, modified, B, Tt, Q[i], axes, origins, out[i])
+    return out
+
+
+@njit(cache=True, nogil=True)
+def jacobian_into(L, T, axes, origins, J, rows):
+    """Geometric Jacobian rows (linear, then angular when ``rows`` is 6) from one FK state, into ``J``."""
+    n = L.shape[0]
+    p0, p1, p2 = T[0, 3], T[1, 3], T[2, 3]
+    for j in range(n):
+        z0, z1, z2 = axes[j, 0], axes[j, 1], axes[j, 2]
+        if L[j, 0] > 0.5:
+            d0, d1, d2 = p0 - origins[j, 0], p1 - origins[j, 1], p2 - origins[j, 2]
+            J[0, j] = z1 * d2 - z2 * d1
+            J[1, j] = z2 * d0 - z0 * d2
+            J[2, j] = z0 * d1 - z1 * d0
+            if rows == 6:
+                J[3, j], J[4, j], J[5, j] = z0, z1, z2
+        else:
+            J[0, j], J[1, j], J[2, j] = z0, z1, z2
+            if rows == 6:
+                J[3, j], J[4, j], J[5, j] = 0.0, 0.0, 0.0
+
+
+@njit(cache=True, nogil=True)
+def jacobian(L, modified, B, Tt, q):
+    """Geometric Jacobian (6, n) at ``q``."""
+    n = L.shape[0]
+    T = np.empty((4, 4))
+    axes = np.empty((n, 3))
+    origins = np.empty((n, 3))
+    state(L, modified, B, Tt, q, axes, origins, T)
+    J = np.empty((6, n))
+    jacobian_into(L, T, axes, origins, J, 6)
+    return J
+
+
+@njit(cache=True, nogil=True)
+def pose_error(T, p_t, R_t, pose, e):
+    """Error into ``e`` (position, then the rotation vector of ``R_t·Rᵀ`` for a pose); returns
+    (position norm m, rotation angle rad). ``R_t`` is the target's 3×3 rotation (ignored for points)."""
+    e0, e1, e2 = p_t[0] - T[0, 3], p_t[1] - T[1, 3], p_t[2] - T[2, 3]
+    e[0], e[1], e[2] = e0, e1, e2
+    pos = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+    if not pose:
+        return pos, 0.0
+    tr = 0.0
+    w0 = 0.0
+    w1 = 0.0
+    w2 = 0.0
+    for k in range(3):  # R_err = Σ t_k r_kᵀ ; w = Σ r_k × t_k
+        t0, t1, t2 = R_t[0, k], R_t[1, k], R_t[2, k]
+        r0, r1, r2 = T[0, k], T[1, k], T[2, k]
+        tr += t0 * r0 + t1 * r1 + t2 * r2
+        w0 += r1 * t2 - r2 * t1
+        w1 += r2 * t0 - r0 * t2
+        w2 += r0 * t1 - r1 * t0
+    c = min(1.0, max(-1.0, (tr - 1.0) * 0.5))
+    angle = math.acos(c)
+    if angle < 1e-6:
+        k = 0.5 + angle * angle / 12.0
+    elif angle < _PI_NEAR:
+        k = angle / (2.0 * math.sin(angle))
+    else:  # near a half turn: the axis from the symmetric part (as robokin.transforms.rotvec_from_matrix)
+        M = np.empty((3, 3))
+        for i in range(3):
+            for j in range(3):
+                rij = R_t[i, 0] * T[j, 0] + R_t[i, 1] * T[j, 1] + R_t[i, 2] * T[j, 2]
+                rji = R_t[j, 0] * T[i, 0] + R_t[j, 1] * T[i, 1] + R_t[j, 2] * T[i, 2]
+                M[i, j] = 0.5 * (rij + rji)
+            M[i, i] -= math.cos(angle)
+        kk = 0
+        if M[1, 1] > M[kk, kk]:
+            kk = 1
+        if M[2, 2] > M[kk, kk]:
+            kk = 2
+        a0, a1, a2 = M[kk, 0], M[kk, 1], M[kk, 2]
+        nrm = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        sign = -1.0 if a0 * w0 + a1 * w1 + a2 * w2 < 0 else 1.0
+        s = angle * sign / nrm
+        e[3], e[4], e[5] = a0 * s, a1 * s, a2 * s
+        return pos, angle
+    e[3], e[4], e[5] = w0 * k, w1 * k, w2 * k
+    return pos, angle
+
+
+@njit(cache=True, nogil=True)
+def cholesky_solve(A, b, m):
+    """Solve ``A x = b`` in place (x into ``b``) for the leading m×m block of a symmetric ``A`` by
+    Cholesky; False if ``A`` is not positive definite."""
+    for j in range(m):
+        s = A[j, j]
+        for k in range(j):
+            s -= A[j, k] * A[j, k]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        A[j, j] = d
+        for i in range(j + 1, m):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / d
+    for i in range(m):  # L y = b
+        s = b[i]
+        for k in range(i):
+            s -= A[i, k] * b[k]
+        b[i] = s / A[i, i]
+    for i in range(m - 1, -1, -1):  # Lᵀ x = y
+        s = b[i]
+        for k in range(i + 1, m):
+            s -= A[k, i] * b[k]
+        b[i] = s / A[i, i]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def lm_step(J, e, lam, m, n, A, y, dq):
+    """Damped least-squares step ``Jᵀ(JJᵀ + λI)⁻¹e`` (or the equal n×n form when n ≤ m) into ``dq``."""
+    if n > m:
+        for i in range(m):
+            for k in range(i + 1):
+                s = 0.0
+                for j in range(n):
+                    s += J[i, j] * J[k, j]
+                A[i, k] = s
+                A[k, i] = s
+            A[i, i] += lam
+            y[i] = e[i]
+        if not cholesky_solve(A, y, m):
+            return False
+        for j in range(n):
+            s = 0.0
+            for i in range(m):
+                s += J[i, j] * y[i]
+            dq[j] = s
+        return True
+    for i in range(n):
+        for k in range(i + 1):
+            s = 0.0
+            for r in range(m):
+                s += J[r, i] * J[r, k]
+            A[i, k] = s
+            A[k, i] = s
+        A[i, i] += lam
+        s = 0.0
+        for r in range(m):
+            s += J[r, i] * e[r]
+        dq[i] = s
+    return cholesky_solve(A, dq, n)
+
+
+@njit(cache=True, nogil=True)
+def search(L, modified, B, Tt, lower, upper, p_t, R_t, pose, seeds, n_seeds, tol_m, tol_rad, max_iterations,
+           patience, progress, k_e, w_bar, near, want_all, sol_q, sol_err, best):
+    """:func:`robokin.ik.numeric.search` over the first ``n_seeds`` rows of ``seeds`` (already inside the
+    limits): one search per seed until one converges (or all, ``want_all``). Converged vectors go to
+    ``sol_q`` with (position, angle) errors in ``sol_err``; ``best`` (n + 3) holds the best attempt's q,
+    its errors and its ½‖e‖² and must come in with that last entry at +inf (or a previous best).
+    Returns (solutions, iterations, searches)."""
+    n = L.shape[0]
+    m = 6 if pose else 3
+    T = np.empty((4, 4))
+    axes = np.empty((n, 3))
+    origins = np.empty((n, 3))
+    J = np.empty((6, n))
+    A = np.empty((max(m, n), max(m, n)))
+    y = np.empty(6)
+    e = np.empty(6)
+    dq = np.empty(n)
+    q = np.empty(n)
+    near_m, near_rad = near * tol_m, near * tol_rad
+    n_sol = 0
+    iterations = 0
+    searches = 0
+    for s_i in range(n_seeds):
+        searches += 1
+        for j in range(n):
+            q[j] = seeds[s_i, j]
+        best_E = math.inf
+        best_it = 0
+        for it in range(max_iterations + 1):
+            state(L, modified, B, Tt, q, axes, origins, T)
+            pos, ang = pose_error(T, p_t, R_t, pose, e)
+            E = 0.0
+            for r in range(m):
+                E += e[r] * e[r]
+            E *= 0.5
+            if best[n + 2] > E:
+                best[n + 2] = E
+                for j in range(n):
+                    best[j] = q[j]
+                best[n], best[n + 1] = pos, ang
+            if pos < tol_m and ang < tol_rad:
+                for j in range(n):
+                    sol_q[n_sol, j] = q[j]
+                sol_err[n_sol, 0], sol_err[n_sol, 1] = pos, ang
+                n_sol += 1
+                break
+            if best_E * progress > E:
+                best_E, best_it = E, it
+            elif (it - best_it >= patience and not (pos < near_m and ang < near_rad)) or it == max_iterations:
+                break
+            iterations += 1
+            jacobian_into(L, T, axes, origins, J, m)
+            if not lm_step(J, e, k_e * E + w_bar, m, n, A, y, dq):
+                break
+            for j in range(n):
+                v = q[j] + dq[j]
+                q[j] = min(max(v, lower[j]), upper[j])
+        if n_sol > 0 and not want_all:
+            break
+    return n_sol, iterations, searches
+
+
+@njit(cache=True, nogil=True)
+def solve_many(L, modified, B, Tt, lower, upper, P_t, R_t, pose, Q0, restarts, tol_m, tol_rad,
+               max_iterations, patience, progress, k_e, w_bar, near, Q, success, err, iters, searches):
+    """:func:`search` for every target row (P_t (N, 3), R_t (N, 3, 3)) from its seed ``Q0[i]``, then from
+    the shared ``restarts`` (k, n) until one converges: the same answer per target as one solve each.
+    Writes Q (N, n), success (N,), err (N, 2), iters (N,), searches (N,)."""
+    n = L.shape[0]
+    seed = np.empty((1, n))
+    sol_q = np.empty((1, n))
+    sol_err = np.empty((1, 2))
+    best = np.empty(n + 3)
+    for i in range(P_t.shape[0]):
+        for j in range(n):
+            seed[0, j] = min(max(Q0[i, j], lower[j]), upper[j])
+        best[n + 2] = math.inf
+        k, it, se = search(L, modified, B, Tt, lower, upper, P_t[i], R_t[i], pose, seed, 1, tol_m, tol_rad,
+                           max_iterations, patience, progress, k_e, w_bar, near, False, sol_q, sol_err, best)
+        if k == 0:
+            k, it2, se2 = search(L, modified, B, Tt, lower, upper, P_t[i], R_t[i], pose, restarts,
+                                 restarts.shape[0], tol_m, tol_rad, max_iterations, patience, progress, k_e,
+                                 w_bar, near, False, sol_q, sol_err, best)
+            it += it2
+            se += se2
+        iters[i], searches[i] = it, se
+        success[i] = k > 0
+        if k > 0:
+            for j in range(n):
+                Q[i, j] = sol_q[0, j]
+            err[i, 0], err[i, 1] = sol_err[0, 0], sol_err[0, 1]
+        else:
+            for j in range(n):
+                Q[i, j] = best[j]
+            err[i, 0], err[i, 1] = best[n], best[n + 1]
+
+
+@njit(cache=True, nogil=True)
+def fit_nearest(q, L, lower, upper, q_near, out):
+    """``q`` moved by whole turns on revolute joints to lie inside the limits, nearest ``q_near`` (as
+    :func:`robokin.arm._fit_to_limits`), into ``out``; False if no turn fits."""
+    two_pi = 2.0 * math.pi
+    for j in range(q.shape[0]):
+        v, lo, hi = q[j], lower[j], upper[j]
+        if L[j, 0] > 0.5:
+            k_lo = math.ceil((lo - v) / two_pi - 1e-12)
+            k_hi = math.floor((hi - v) / two_pi + 1e-12)
+            if k_lo > k_hi:
+                return False
+            v += min(max(float(round((q_near[j] - v) / two_pi)), k_lo), k_hi) * two_pi
+        elif not (lo - 1e-12 <= v <= hi + 1e-12):
+            return False
+        out[j] = min(max(v, lo), hi)
+    return True
+
+
+@njit(cache=True, nogil=True)
+def solve_one(L, modified, B, Tt, lower, upper, p_t, R_t, pose, q0, restarts, n_restarts, tol_m, tol_rad,
+              max_iterations, patience, progress, k_e, w_bar, near):
+    """One LM solve: a search from ``q0`` (clamped into the limits), then from the first ``n_restarts``
+    rows of ``restarts`` until one converges; the solution is moved by whole turns nearest ``q0``.
+    Returns (q, converged, position error m, angle rad, iterations, searches, best) with ``best`` as in
+    :func:`search` (for going on with further restarts)."""
+    n = L.shape[0]
+    seed = np.empty((1, n))
+    for j in range(n):
+        seed[0, j] = min(max(q0[j], lower[j]), upper[j])
+    sol_q = np.empty((1, n))
+    sol_err = np.empty((1, 2))
+    best = np.empty(n + 3)
+    best[n + 2] = math.inf
+    k, it, se = search(L, modified, B, Tt, lower, upper, p_t, R_t, pose, seed, 1, tol_m, tol_rad,
+                       max_iterations, patience, progress, k_e, w_bar, near, False, sol_q, sol_err, best)
+    if k == 0 and n_restarts > 0:
+        k, it2, se2 = search(L, modified, B, Tt, lower, upper, p_t, R_t, pose, restarts, n_restarts, tol_m,
+                             tol_rad, max_iterations, patience, progress, k_e, w_bar, near, False, sol_q,
+                             sol_err, best)
+        it += it2
+        se += se2
+    q = np.empty(n)
+    if k == 0:
+        return q, False, best[n], best[n + 1], it, se, best
+    fit_nearest(sol_q[0], L, lower, upper, q0, q)
+    return q, True, sol_err[0, 0], sol_err[0, 1], it, se, best

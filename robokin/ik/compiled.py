@@ -1,0 +1,87 @@
+"""When IK and FK run on the compiled kernel (:mod:`robokin.ik._jit`, numba) and when on plain Python.
+
+Both paths give the same answers (to rounding); the compiled one is 10–50× faster per solve but costs
+~0.5 s to load (importing numba and its cached machine code) and, the first time on a machine, some
+seconds to compile. So nothing loads it at ``import robokin``; a process gets it:
+
+* at once with ``ROBOKIN_COMPILED=1`` in the environment, or after :func:`load`;
+* by itself (``ROBOKIN_COMPILED`` unset or ``auto``) once the process has spent :data:`AUTO_AFTER_S` of
+  wall time in pure-Python IK, or at the first ``ik_batch`` of :data:`AUTO_BATCH_ROWS` targets or more —
+  a one-shot CLI call never pays the load, a program that solves many targets soon stops paying Python;
+* never with ``ROBOKIN_COMPILED=0``, or where numba is not installed (``pip install robokin[fast]``).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from types import ModuleType
+
+AUTO_AFTER_S = 0.05
+"""Seconds of pure-Python IK after which a process in ``auto`` mode loads the compiled kernel."""
+AUTO_BATCH_ROWS = 64
+"""An ``ik_batch`` of at least this many targets loads the compiled kernel in ``auto`` mode."""
+
+_state: dict[str, object] = {"kernel": None, "failed": None, "spent_s": 0.0}
+
+
+def mode() -> str:
+    """``0`` (never), ``1`` (always) or ``auto``, from ``ROBOKIN_COMPILED``."""
+    value = os.environ.get("ROBOKIN_COMPILED", "auto").strip().lower()
+    return value if value in ("0", "1") else "auto"
+
+
+def load() -> ModuleType | None:
+    """Import (and, on first use on this machine, compile) the kernel; None when numba is missing or
+    ``ROBOKIN_COMPILED=0``. The reason it is missing is kept in :func:`why_not`."""
+    kernel = _state["kernel"]
+    if kernel is not None:
+        return kernel  # type: ignore[return-value]
+    if mode() == "0":
+        return None
+    if _state["failed"] is not None:
+        return None
+    try:
+        from robokin.ik import _jit
+    except ImportError as exc:  # numba absent (or broken): the pure-Python path serves
+        _state["failed"] = f"numba not importable ({exc})"
+        return None
+    _state["kernel"] = _jit
+    return _jit
+
+
+def why_not() -> str | None:
+    """Why the compiled kernel is not in use (None when it is)."""
+    if _state["kernel"] is not None:
+        return None
+    if mode() == "0":
+        return "disabled by ROBOKIN_COMPILED=0"
+    return _state["failed"] or "not loaded yet (auto mode: loads after sustained IK work)"  # type: ignore[return-value]
+
+
+def loaded() -> ModuleType | None:
+    """The kernel if this process has loaded it, else None (never loads)."""
+    return _state["kernel"]  # type: ignore[return-value]
+
+
+def for_solve() -> ModuleType | None:
+    """The kernel for one IK solve, loading it when the policy says so."""
+    kernel = _state["kernel"]
+    if kernel is not None:
+        return kernel  # type: ignore[return-value]
+    m = mode()
+    if m == "1" or (m == "auto" and _state["spent_s"] >= AUTO_AFTER_S):  # type: ignore[operator]
+        return load()
+    return None
+
+
+def for_batch(rows: int) -> ModuleType | None:
+    """The kernel for an ``ik_batch`` of ``rows`` targets, loading it when the policy says so."""
+    if _state["kernel"] is None and mode() == "auto" and rows >= AUTO_BATCH_ROWS:
+        return load()
+    return for_solve()
+
+
+def note_python_time(t0: float) -> None:
+    """Count the wall time since ``t0`` (``time.perf_counter()``) as pure-Python IK work."""
+    _state["spent_s"] += time.perf_counter() - t0  # type: ignore[operator]
