@@ -10,7 +10,9 @@
 from __future__ import annotations
 
 import math
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 from types import ModuleType
@@ -31,6 +33,8 @@ _DEFAULT_OPTIONS = IKOptions()
 _EYE3 = np.eye(3)
 FIRST_RESTARTS = 3
 """Restarts the compiled kernel tries in the same call as the seed's search (then the time limit is checked)."""
+BATCH_BLOCK = 256
+"""Rows of an ``ik_batch`` per compiled call (the time limit is checked between calls)."""
 
 
 def _fit_to_limits(q: list[float], revolute: list[bool], lower: list[float], upper: list[float],
@@ -164,9 +168,30 @@ class Arm:
 
         ``q`` of shape (n,) gives (4, 4); (B, n) gives (B, 4, 4).
         """
+        kernel = compiled.for_solve()
+        if kernel is not None:
+            T = self._fk_compiled(kernel, q)
+            if T is not None:
+                return T
         arr = self.check_q(q)
         T, _, _, _ = self.chain.batch_state(np.atleast_2d(arr))
         return T[0] if arr.ndim == 1 else T
+
+    def _fk_compiled(self, kernel: ModuleType, q: np.ndarray | list[float]) -> np.ndarray | None:
+        """:meth:`fk` on the compiled kernel for well-formed input; None sends anything else (wrong shape,
+        not finite, not numbers) to the checked path, which raises."""
+        if type(q) is not np.ndarray or q.dtype != np.float64 or not q.flags.c_contiguous:
+            try:
+                q = np.ascontiguousarray(q, dtype=float)
+            except (TypeError, ValueError):
+                return None
+        L, modified, B, Tt = self.chain.packed
+        if q.shape == (self.dof,):
+            T = kernel.fk(L, modified, B, Tt, q)
+            return T if T[3, 3] == 1.0 else None
+        if q.ndim == 2 and q.shape[1] == self.dof and np.isfinite(q).all():
+            return kernel.fk_many(L, modified, B, Tt, q)
+        return None
 
     def frames(self, q: np.ndarray | list[float]) -> np.ndarray:
         """Every frame of the chain in the world: base, the n DH link frames, tool → (n+2, 4, 4).
@@ -419,14 +444,59 @@ class Arm:
                 assert r is not None
                 Q[i], success[i], pos[i] = r.q, r.success, r.position_error
             todo = todo[:0]
-        if todo.size:
+        kernel = compiled.for_batch(int(todo.size)) if todo.size and opts.solver is Solver.LM else None
+        if kernel is not None:
+            self._ik_batch_compiled(kernel, P_t, R_t, Q0, todo, opts, Q, success, pos, ang, iters, searches)
+        elif todo.size:
+            t0 = time.perf_counter()
             rng = np.random.default_rng(opts.seed)
             q_s, ok, p_e, a_e, it, se = solve_batch(
                 self.chain, P_t[todo], None if R_t is None else R_t[todo], Q0[todo], opts, rng)
             Q[todo], success[todo], pos[todo], iters[todo], searches[todo] = q_s, ok, p_e, it, se
             if ang is not None:
                 ang[todo] = a_e
+            compiled.note_python_time(t0)
         return BatchIKResult(Q, success, pos, ang, iters, searches)
+
+    def _ik_batch_compiled(self, kernel: ModuleType, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray,
+                           todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray, pos: np.ndarray,
+                           ang: np.ndarray | None, iters: np.ndarray, searches: np.ndarray) -> None:
+        """The rows ``todo`` of an ``ik_batch`` on the compiled kernel: each row solved exactly as :meth:`ik`
+        solves it (its seed, then the shared restarts), in blocks of :data:`BATCH_BLOCK` rows between which
+        the batch's time limit (``timeout_s`` per target) is checked; rows not reached keep their seed."""
+        deadline = time.perf_counter() + opts.timeout_s * max(1, len(P_t))
+        L, modified, B, Tt = self.chain.packed
+        restarts = self.chain.restart_seeds(opts.seed, opts.max_searches - 1)
+        params = (float(opts.tol_m), float(opts.tol_rad), int(opts.max_iterations), int(opts.patience),
+                  float(opts.progress), float(opts.error_damping), float(opts.damping), NEAR)
+        P = np.ascontiguousarray(P_t[todo])
+        R = np.ascontiguousarray(R_t[todo]) if R_t is not None else _EYE3[None]
+        S = np.ascontiguousarray(Q0[todo])
+        nq = len(todo)
+        q_o, ok_o, err_o = np.empty((nq, self.dof)), np.zeros(nq, dtype=np.bool_), np.full((nq, 2), np.nan)
+        it_o, se_o = np.zeros(nq, dtype=np.int64), np.zeros(nq, dtype=np.int64)
+        q_o[:] = S
+        lower, upper = self.chain.lower, self.chain.upper
+
+        def run(blocks: range) -> None:
+            for b in blocks:
+                if time.perf_counter() > deadline:
+                    return
+                sl = slice(b, b + BATCH_BLOCK)
+                kernel.solve_many(L, modified, B, Tt, lower, upper, P[sl], R[sl] if R_t is not None else R,
+                                  R_t is not None, S[sl], restarts, *params, q_o[sl], ok_o[sl], err_o[sl],
+                                  it_o[sl], se_o[sl])
+
+        starts = range(0, nq, BATCH_BLOCK)
+        threads = min(opts.threads or os.cpu_count() or 1, len(starts))
+        if threads <= 1:
+            run(starts)
+        else:  # the kernel releases the GIL: blocks run side by side, each thread on its own rows
+            with ThreadPoolExecutor(threads) as pool:
+                list(pool.map(run, [starts[i::threads] for i in range(threads)]))
+        Q[todo], success[todo], pos[todo], iters[todo], searches[todo] = q_o, ok_o, err_o[:, 0], it_o, se_o
+        if ang is not None:
+            ang[todo] = err_o[:, 1]
 
 
     def _ik_batch_waist_planar(self, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray,

@@ -70,9 +70,13 @@ def state(L, modified, B, Tt, q, axes, origins, T):
 
 @njit(cache=True, nogil=True)
 def fk(L, modified, B, Tt, q):
-    """World pose (4, 4) of the tool at ``q``."""
+    """World pose (4, 4) of the tool at ``q``; ``T[3, 3]`` is NaN when ``q`` is not finite."""
     n = L.shape[0]
     T = np.empty((4, 4))
+    for j in range(n):
+        if not math.isfinite(q[j]):
+            T[:] = math.nan
+            return T
     axes = np.empty((n, 3))
     origins = np.empty((n, 3))
     state(L, modified, B, Tt, q, axes, origins, T)
@@ -240,6 +244,14 @@ def lm_step(J, e, lam, m, n, A, y, dq):
 
 
 @njit(cache=True, nogil=True)
+def workspace(n):
+    """Scratch arrays for :func:`search_ws` (one set per thread): T, axes, origins, J, A, y, e, dq, q."""
+    k = max(6, n)
+    return (np.empty((4, 4)), np.empty((n, 3)), np.empty((n, 3)), np.empty((6, n)), np.empty((k, k)),
+            np.empty(6), np.empty(6), np.empty(n), np.empty(n))
+
+
+@njit(cache=True, nogil=True)
 def search(L, modified, B, Tt, lower, upper, p_t, R_t, pose, seeds, n_seeds, tol_m, tol_rad, max_iterations,
            patience, progress, k_e, w_bar, near, want_all, sol_q, sol_err, best):
     """:func:`robokin.ik.numeric.search` over the first ``n_seeds`` rows of ``seeds`` (already inside the
@@ -247,17 +259,18 @@ def search(L, modified, B, Tt, lower, upper, p_t, R_t, pose, seeds, n_seeds, tol
     ``sol_q`` with (position, angle) errors in ``sol_err``; ``best`` (n + 3) holds the best attempt's q,
     its errors and its ½‖e‖² and must come in with that last entry at +inf (or a previous best).
     Returns (solutions, iterations, searches)."""
+    return search_ws(L, modified, B, Tt, lower, upper, p_t, R_t, pose, seeds, n_seeds, tol_m, tol_rad,
+                     max_iterations, patience, progress, k_e, w_bar, near, want_all, sol_q, sol_err, best,
+                     workspace(L.shape[0]))
+
+
+@njit(cache=True, nogil=True)
+def search_ws(L, modified, B, Tt, lower, upper, p_t, R_t, pose, seeds, n_seeds, tol_m, tol_rad, max_iterations,
+              patience, progress, k_e, w_bar, near, want_all, sol_q, sol_err, best, ws):
+    """:func:`search` with caller-owned scratch arrays ``ws`` (from :func:`workspace`)."""
     n = L.shape[0]
     m = 6 if pose else 3
-    T = np.empty((4, 4))
-    axes = np.empty((n, 3))
-    origins = np.empty((n, 3))
-    J = np.empty((6, n))
-    A = np.empty((max(m, n), max(m, n)))
-    y = np.empty(6)
-    e = np.empty(6)
-    dq = np.empty(n)
-    q = np.empty(n)
+    T, axes, origins, J, A, y, e, dq, q = ws
     near_m, near_rad = near * tol_m, near * tol_rad
     n_sol = 0
     iterations = 0
@@ -305,36 +318,23 @@ def search(L, modified, B, Tt, lower, upper, p_t, R_t, pose, seeds, n_seeds, tol
 @njit(cache=True, nogil=True)
 def solve_many(L, modified, B, Tt, lower, upper, P_t, R_t, pose, Q0, restarts, tol_m, tol_rad,
                max_iterations, patience, progress, k_e, w_bar, near, Q, success, err, iters, searches):
-    """:func:`search` for every target row (P_t (N, 3), R_t (N, 3, 3)) from its seed ``Q0[i]``, then from
-    the shared ``restarts`` (k, n) until one converges: the same answer per target as one solve each.
-    Writes Q (N, n), success (N,), err (N, 2), iters (N,), searches (N,)."""
+    """:func:`solve_one` for every target row (P_t (N, 3), R_t (N, 3, 3); for points any (1, 3, 3)) from
+    its seed ``Q0[i]``, then from the shared ``restarts`` (k, n): the same answer per target as one solve
+    each. Writes Q (N, n), success (N,), err (N, 2), iters (N,), searches (N,)."""
     n = L.shape[0]
+    ws = workspace(n)
+    best = np.empty(n + 3)
     seed = np.empty((1, n))
     sol_q = np.empty((1, n))
     sol_err = np.empty((1, 2))
-    best = np.empty(n + 3)
     for i in range(P_t.shape[0]):
-        for j in range(n):
-            seed[0, j] = min(max(Q0[i, j], lower[j]), upper[j])
-        best[n + 2] = math.inf
-        k, it, se = search(L, modified, B, Tt, lower, upper, P_t[i], R_t[i], pose, seed, 1, tol_m, tol_rad,
-                           max_iterations, patience, progress, k_e, w_bar, near, False, sol_q, sol_err, best)
-        if k == 0:
-            k, it2, se2 = search(L, modified, B, Tt, lower, upper, P_t[i], R_t[i], pose, restarts,
-                                 restarts.shape[0], tol_m, tol_rad, max_iterations, patience, progress, k_e,
-                                 w_bar, near, False, sol_q, sol_err, best)
-            it += it2
-            se += se2
+        ok, pos, ang, it, se = solve_into(
+            L, modified, B, Tt, lower, upper, P_t[i], R_t[i if pose else 0], pose, Q0[i], restarts,
+            restarts.shape[0], tol_m, tol_rad, max_iterations, patience, progress, k_e, w_bar, near, Q[i], best,
+            seed, sol_q, sol_err, ws)
+        success[i] = ok
+        err[i, 0], err[i, 1] = pos, ang
         iters[i], searches[i] = it, se
-        success[i] = k > 0
-        if k > 0:
-            for j in range(n):
-                Q[i, j] = sol_q[0, j]
-            err[i, 0], err[i, 1] = sol_err[0, 0], sol_err[0, 1]
-        else:
-            for j in range(n):
-                Q[i, j] = best[j]
-            err[i, 0], err[i, 1] = best[n], best[n + 1]
 
 
 @njit(cache=True, nogil=True)
@@ -364,23 +364,33 @@ def solve_one(L, modified, B, Tt, lower, upper, p_t, R_t, pose, q0, restarts, n_
     Returns (q, converged, position error m, angle rad, iterations, searches, best) with ``best`` as in
     :func:`search` (for going on with further restarts)."""
     n = L.shape[0]
-    seed = np.empty((1, n))
+    q = np.empty(n)
+    best = np.empty(n + 3)
+    ok, pos, ang, it, se = solve_into(L, modified, B, Tt, lower, upper, p_t, R_t, pose, q0, restarts, n_restarts,
+                                      tol_m, tol_rad, max_iterations, patience, progress, k_e, w_bar, near,
+                                      q, best, np.empty((1, n)), np.empty((1, n)), np.empty((1, 2)), workspace(n))
+    return q, ok, pos, ang, it, se, best
+
+
+@njit(cache=True, nogil=True)
+def solve_into(L, modified, B, Tt, lower, upper, p_t, R_t, pose, q0, restarts, n_restarts, tol_m, tol_rad,
+               max_iterations, patience, progress, k_e, w_bar, near, q, best, seed, sol_q, sol_err, ws):
+    """:func:`solve_one` into caller-owned arrays: ``q`` gets the solution (or the best attempt)."""
+    n = L.shape[0]
     for j in range(n):
         seed[0, j] = min(max(q0[j], lower[j]), upper[j])
-    sol_q = np.empty((1, n))
-    sol_err = np.empty((1, 2))
-    best = np.empty(n + 3)
     best[n + 2] = math.inf
-    k, it, se = search(L, modified, B, Tt, lower, upper, p_t, R_t, pose, seed, 1, tol_m, tol_rad,
-                       max_iterations, patience, progress, k_e, w_bar, near, False, sol_q, sol_err, best)
+    k, it, se = search_ws(L, modified, B, Tt, lower, upper, p_t, R_t, pose, seed, 1, tol_m, tol_rad,
+                          max_iterations, patience, progress, k_e, w_bar, near, False, sol_q, sol_err, best, ws)
     if k == 0 and n_restarts > 0:
-        k, it2, se2 = search(L, modified, B, Tt, lower, upper, p_t, R_t, pose, restarts, n_restarts, tol_m,
-                             tol_rad, max_iterations, patience, progress, k_e, w_bar, near, False, sol_q,
-                             sol_err, best)
+        k, it2, se2 = search_ws(L, modified, B, Tt, lower, upper, p_t, R_t, pose, restarts, n_restarts, tol_m,
+                                tol_rad, max_iterations, patience, progress, k_e, w_bar, near, False, sol_q,
+                                sol_err, best, ws)
         it += it2
         se += se2
-    q = np.empty(n)
     if k == 0:
-        return q, False, best[n], best[n + 1], it, se, best
+        for j in range(n):
+            q[j] = best[j]
+        return False, best[n], best[n + 1], it, se
     fit_nearest(sol_q[0], L, lower, upper, q0, q)
-    return q, True, sol_err[0, 0], sol_err[0, 1], it, se, best
+    return True, sol_err[0, 0], sol_err[0, 1], it, se

@@ -22,23 +22,34 @@ AUTO_AFTER_S = 0.05
 AUTO_BATCH_ROWS = 64
 """An ``ik_batch`` of at least this many targets loads the compiled kernel in ``auto`` mode."""
 
-_state: dict[str, object] = {"kernel": None, "failed": None, "spent_s": 0.0}
+_state: dict[str, object] = {"kernel": None, "failed": None, "spent_s": 0.0, "mode": None}
+_MODES = ("0", "1", "auto")
 
 
 def mode() -> str:
-    """``0`` (never), ``1`` (always) or ``auto``, from ``ROBOKIN_COMPILED``."""
-    value = os.environ.get("ROBOKIN_COMPILED", "auto").strip().lower()
-    return value if value in ("0", "1") else "auto"
+    """``0`` (never), ``1`` (always) or ``auto``: :func:`set_mode`'s, else ``ROBOKIN_COMPILED``'s at first use."""
+    m = _state["mode"]
+    if m is None:
+        value = os.environ.get("ROBOKIN_COMPILED", "auto").strip().lower()
+        m = _state["mode"] = value if value in _MODES else "auto"
+    return m  # type: ignore[return-value]
+
+
+def set_mode(value: str) -> None:
+    """Override ``ROBOKIN_COMPILED`` for this process: ``"0"``, ``"1"`` or ``"auto"``."""
+    if value not in _MODES:
+        raise ValueError(f"compiled mode must be one of: {', '.join(_MODES)}; got {value!r}")
+    _state["mode"] = value
 
 
 def load() -> ModuleType | None:
-    """Import (and, on first use on this machine, compile) the kernel; None when numba is missing or
-    ``ROBOKIN_COMPILED=0``. The reason it is missing is kept in :func:`why_not`."""
+    """Import (and, on first use on this machine, compile) the kernel; None when numba is missing or the
+    mode is ``0``. Why it is missing is kept for :func:`why_not`."""
+    if mode() == "0":
+        return None
     kernel = _state["kernel"]
     if kernel is not None:
         return kernel  # type: ignore[return-value]
-    if mode() == "0":
-        return None
     if _state["failed"] is not None:
         return None
     try:
@@ -52,23 +63,18 @@ def load() -> ModuleType | None:
 
 def why_not() -> str | None:
     """Why the compiled kernel is not in use (None when it is)."""
+    if mode() == "0":
+        return "disabled (ROBOKIN_COMPILED=0)"
     if _state["kernel"] is not None:
         return None
-    if mode() == "0":
-        return "disabled by ROBOKIN_COMPILED=0"
     return _state["failed"] or "not loaded yet (auto mode: loads after sustained IK work)"  # type: ignore[return-value]
 
 
-def loaded() -> ModuleType | None:
-    """The kernel if this process has loaded it, else None (never loads)."""
-    return _state["kernel"]  # type: ignore[return-value]
-
-
 def for_solve() -> ModuleType | None:
-    """The kernel for one IK solve, loading it when the policy says so."""
+    """The kernel for one IK or FK call, loading it when the policy says so (None: plain Python)."""
     kernel = _state["kernel"]
     if kernel is not None:
-        return kernel  # type: ignore[return-value]
+        return None if _state["mode"] == "0" else kernel  # type: ignore[return-value]
     m = mode()
     if m == "1" or (m == "auto" and _state["spent_s"] >= AUTO_AFTER_S):  # type: ignore[operator]
         return load()
@@ -77,7 +83,7 @@ def for_solve() -> ModuleType | None:
 
 def for_batch(rows: int) -> ModuleType | None:
     """The kernel for an ``ik_batch`` of ``rows`` targets, loading it when the policy says so."""
-    if _state["kernel"] is None and mode() == "auto" and rows >= AUTO_BATCH_ROWS:
+    if _state["kernel"] is None and rows >= AUTO_BATCH_ROWS and mode() == "auto":
         return load()
     return for_solve()
 

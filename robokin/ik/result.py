@@ -28,7 +28,8 @@ class IKOptions:
     the same call gives the same answer); ``timeout_s`` bounds the wall time of one solve.
     ``closed_form=False`` skips the closed forms: a numerical search from ``q0`` stays on ``q0``'s branch,
     which IK along a path needs. The LM damping is ``λ = error_damping · ½‖e‖² + damping`` (Sugihara:
-    ``error_damping = 1`` and a small constant ``damping`` = w̄_N).
+    ``error_damping = 1`` and a small constant ``damping`` = w̄_N). ``threads``: worker threads of an
+    ``ik_batch`` on the compiled kernel (0: one per core).
     """
 
     tol_m: float = 1e-6
@@ -43,6 +44,7 @@ class IKOptions:
     solver: Solver = Solver.LM
     seed: int = 0
     closed_form: bool = True
+    threads: int = 0
 
     def __post_init__(self) -> None:
         if not 0 < self.progress <= 1:
@@ -53,6 +55,8 @@ class IKOptions:
         for name in ("damping", "error_damping"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"IKOptions.{name} must be >= 0, got {getattr(self, name)!r}")
+        if int(self.threads) < 0:
+            raise ValueError(f"IKOptions.threads must be >= 0, got {self.threads!r}")
         for name in ("max_iterations", "max_searches", "patience"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"IKOptions.{name} must be >= 1, got {getattr(self, name)!r}")
