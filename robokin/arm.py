@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -85,6 +86,7 @@ class Arm:
         self._centre_list = self._reach_centre.tolist()
         self._kparams_for: IKOptions | None = None
         self._kparams: tuple = ()
+        self._wp_packed: np.ndarray | None = None
 
     # ------------------------------------------------------------------ description
     @property
@@ -372,6 +374,10 @@ class Arm:
         with no valid branch falls through to the numerical search.
         """
         cf: ClosedForm
+        if self.waist_planar is not None and not (all_solutions and tgt.position_only):
+            kc = compiled.closed_forms() if compiled.for_solve() is not None else None
+            if kc is not None:
+                return self._ik_waist_planar_compiled(kc, tgt, q_seed, opts)
         if self.planar2r is not None and tgt.position_only:
             cf, final, pick_one = self.planar2r.solve(tgt.position_m), True, False
         elif self.waist_planar is not None and not tgt.position_only:
@@ -402,6 +408,32 @@ class Arm:
         return IKResult(q=q_seed.copy(), success=False, position_error=float("nan"),
                         orientation_error=None if tgt.position_only else float("nan"), iterations=0,
                         reason=reason, searches=0, method="analytic")
+
+    def _ik_waist_planar_compiled(self, kc: ModuleType, tgt: Target, q_seed: np.ndarray, opts: IKOptions
+                                  ) -> IKResult | None:
+        """:meth:`_ik_closed_form` for a waist + planar arm on the compiled kernel: the same candidates,
+        fitting, order and FK check (tests/test_ik_compiled.py compares them); None to go on numerically."""
+        assert self.waist_planar is not None
+        if self._wp_packed is None:
+            self._wp_packed = self.waist_planar.packed()
+        W = self._wp_packed
+        cands = np.empty((16, self.dof))
+        pose = tgt.rotation is not None
+        if pose:
+            count = kc.waist_planar_pose(W, tgt.position_m, tgt.rotation, cands)
+        else:
+            count = kc.waist_planar_point(W, tgt.position_m, float(self.waist_planar.pitch_of(q_seed)), cands)
+        L, modified, B, Tt = self.chain.packed
+        sols, errs = np.empty((16, self.dof)), np.empty((16, 2))
+        got = kc.pick(cands, count, L, modified, B, Tt, self.chain.lower, self.chain.upper, tgt.position_m,
+                      tgt.rotation if pose else _EYE3, pose, q_seed, float(opts.tol_m), float(opts.tol_rad),
+                      not pose, sols, errs)
+        if not got:
+            return None
+        return IKResult(q=sols[0].copy(), success=True, position_error=float(errs[0, 0]),
+                        orientation_error=float(errs[0, 1]) if pose else None, iterations=0,
+                        reason=f"closed form ({self.closed_form_name()})", searches=0, method="analytic",
+                        solutions=tuple(sols[i].copy() for i in range(got)))
 
     def ik_batch(self, targets: np.ndarray, q0: np.ndarray | list[float] | None = None, *,
                  options: IKOptions | None = None, **overrides: object) -> BatchIKResult:
@@ -436,7 +468,10 @@ class Arm:
         searches = np.zeros(N, dtype=int)
         dist = np.linalg.norm(P_t - self._reach_centre, axis=1)
         todo = np.flatnonzero(dist <= self._reach + opts.tol_m)
-        if self.waist_planar is not None and todo.size:
+        kc = compiled.closed_forms() if todo.size and compiled.for_batch(int(todo.size)) is not None else None
+        if self.waist_planar is not None and todo.size and kc is not None:
+            todo = self._ik_batch_waist_planar_compiled(kc, P_t, R_t, Q0, todo, opts, Q, success, pos, ang)
+        elif self.waist_planar is not None and todo.size:
             todo = self._ik_batch_waist_planar(P_t, R_t, Q0, todo, opts, Q, success, pos, ang)
         elif self.planar2r is not None and R_t is None:
             for i in todo:
@@ -478,22 +513,12 @@ class Arm:
         q_o[:] = S
         lower, upper = self.chain.lower, self.chain.upper
 
-        def run(blocks: range) -> None:
-            for b in blocks:
-                if time.perf_counter() > deadline:
-                    return
-                sl = slice(b, b + BATCH_BLOCK)
-                kernel.solve_many(L, modified, B, Tt, lower, upper, P[sl], R[sl] if R_t is not None else R,
-                                  R_t is not None, S[sl], restarts, *params, q_o[sl], ok_o[sl], err_o[sl],
-                                  it_o[sl], se_o[sl])
+        def run(sl: slice) -> None:
+            kernel.solve_many(L, modified, B, Tt, lower, upper, P[sl], R[sl] if R_t is not None else R,
+                              R_t is not None, S[sl], restarts, *params, q_o[sl], ok_o[sl], err_o[sl],
+                              it_o[sl], se_o[sl])
 
-        starts = range(0, nq, BATCH_BLOCK)
-        threads = min(opts.threads or os.cpu_count() or 1, len(starts))
-        if threads <= 1:
-            run(starts)
-        else:  # the kernel releases the GIL: blocks run side by side, each thread on its own rows
-            with ThreadPoolExecutor(threads) as pool:
-                list(pool.map(run, [starts[i::threads] for i in range(threads)]))
+        _run_blocks(nq, opts.threads, deadline, run)
         Q[todo], success[todo], pos[todo], iters[todo], searches[todo] = q_o, ok_o, err_o[:, 0], it_o, se_o
         if ang is not None:
             ang[todo] = err_o[:, 1]
@@ -513,6 +538,33 @@ class Arm:
         cands = wp.solve_position_batch(P_t[todo], wp.pitch_of(Q0[todo]))
         exists = ~np.isnan(cands[..., 0])
         return self._take_closed_form(todo, np.nan_to_num(cands), exists, P_t, None, Q0, opts, Q, success, pos, ang)
+
+    def _ik_batch_waist_planar_compiled(self, kc: ModuleType, P_t: np.ndarray, R_t: np.ndarray | None,
+                                        Q0: np.ndarray, todo: np.ndarray, opts: IKOptions, Q: np.ndarray,
+                                        success: np.ndarray, pos: np.ndarray, ang: np.ndarray | None) -> np.ndarray:
+        """:meth:`_ik_batch_waist_planar` on the compiled kernel, row by row as :meth:`ik` solves each.
+        Returns the rows left for the numerical search."""
+        assert self.waist_planar is not None
+        if self._wp_packed is None:
+            self._wp_packed = self.waist_planar.packed()
+        L, modified, B, Tt = self.chain.packed
+        nq = len(todo)
+        q_o, ok_o, err_o = np.empty((nq, self.dof)), np.zeros(nq, dtype=np.bool_), np.empty((nq, 2))
+        R = np.ascontiguousarray(R_t[todo]) if R_t is not None else _EYE3[None]
+        P, S = np.ascontiguousarray(P_t[todo]), np.ascontiguousarray(Q0[todo])
+        W, wp = self._wp_packed, self.waist_planar
+
+        def run(sl: slice) -> None:
+            kc.waist_planar_many(W, L, modified, B, Tt, self.chain.lower, self.chain.upper, P[sl],
+                                 R[sl] if R_t is not None else R, R_t is not None, S[sl], wp.s3, wp.s4,
+                                 float(opts.tol_m), float(opts.tol_rad), q_o[sl], ok_o[sl], err_o[sl])
+
+        _run_blocks(nq, opts.threads, math.inf, run)
+        hit = todo[ok_o]
+        Q[hit], success[hit], pos[hit] = q_o[ok_o], True, err_o[ok_o, 0]
+        if ang is not None:
+            ang[hit] = err_o[ok_o, 1]
+        return todo[~ok_o]
 
     def _take_closed_form(self, rows: np.ndarray, cands: np.ndarray, exists: np.ndarray, P_t: np.ndarray,
                           R_t: np.ndarray | None, Q0: np.ndarray, opts: IKOptions, Q: np.ndarray,
@@ -540,6 +592,26 @@ class Arm:
         if ang is not None and a_err is not None:
             ang[r] = a_err[idx[hit], b]
         return rows[~hit]
+
+def _run_blocks(rows: int, threads: int, deadline: float, run: Callable[[slice], None]) -> None:
+    """``run`` over blocks of :data:`BATCH_BLOCK` rows, on ``threads`` worker threads (0: one per core; the
+    compiled kernels release the GIL, and each block writes only its own rows), none started after
+    ``deadline`` (``time.perf_counter()``)."""
+    starts = range(0, rows, BATCH_BLOCK)
+    n_threads = min(threads or os.cpu_count() or 1, len(starts))
+
+    def work(mine: range) -> None:
+        for b in mine:
+            if time.perf_counter() > deadline:
+                return
+            run(slice(b, b + BATCH_BLOCK))
+
+    if n_threads <= 1:
+        work(starts)
+        return
+    with ThreadPoolExecutor(n_threads) as pool:
+        list(pool.map(work, [starts[i::n_threads] for i in range(n_threads)]))
+
 
 def load_arm(path: str | Path) -> Arm:
     """Load and validate an arm config (YAML) into an :class:`Arm`. Raises :class:`ConfigError`."""

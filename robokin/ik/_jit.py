@@ -394,3 +394,19 @@ def solve_into(L, modified, B, Tt, lower, upper, p_t, R_t, pose, q0, restarts, n
         return False, best[n], best[n + 1], it, se
     fit_nearest(sol_q[0], L, lower, upper, q0, q)
     return True, sol_err[0, 0], sol_err[0, 1], it, se
+
+
+@njit(cache=True, nogil=True)
+def pose_is_valid(T):
+    """:meth:`robokin.ik.result.Target.from_array`'s test of a 4×4 pose: finite, and a rotation part whose
+    rows are orthonormal within 1e-6 with a non-negative determinant."""
+    for i in range(4):
+        for j in range(4):
+            if not math.isfinite(T[i, j]):
+                return False
+    a, b, c, d, e, f, g, h, i = T[0, 0], T[0, 1], T[0, 2], T[1, 0], T[1, 1], T[1, 2], T[2, 0], T[2, 1], T[2, 2]
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    gram_err = max(abs(a * a + b * b + c * c - 1), abs(d * d + e * e + f * f - 1),
+                   abs(g * g + h * h + i * i - 1), abs(a * d + b * e + c * f), abs(a * g + b * h + c * i),
+                   abs(d * g + e * h + f * i))
+    return not (gram_err > 1e-6 or det < 0)

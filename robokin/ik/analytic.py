@@ -166,6 +166,11 @@ class WaistPlanar:
                            w0=(ptc[0] - p4[0], ptc[1] - p4[1]),
                            s3=float(np.sign(z[2] @ z[1])), s4=float(np.sign(z[3] @ z[1])))
 
+    def packed(self) -> np.ndarray:
+        """This closed form as one float array for the compiled kernel (layout in :mod:`robokin.ik._jit_closed`)."""
+        return np.concatenate([self.o1, self.z1, self.u0, self.v0, self.n2, self.P2, self.ex, self.ey,
+                               self.R_tool0.reshape(9), self.u1, self.u2, self.w0, [self.s3, self.s4]]).astype(float)
+
     def solve(self, position_m: np.ndarray, R_target: np.ndarray) -> ClosedForm:
         """Candidate solutions for a pose (world frame, m). Callers check each by FK: a pose off the arm's
         four-dimensional set of reachable poses yields candidates that miss it."""

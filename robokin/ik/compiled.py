@@ -53,12 +53,17 @@ def load() -> ModuleType | None:
     if _state["failed"] is not None:
         return None
     try:
-        from robokin.ik import _jit
+        from robokin.ik import _jit, _jit_closed
     except ImportError as exc:  # numba absent (or broken): the pure-Python path serves
         _state["failed"] = f"numba not importable ({exc})"
         return None
-    _state["kernel"] = _jit
+    _state["kernel"], _state["closed"] = _jit, _jit_closed
     return _jit
+
+
+def closed_forms() -> ModuleType | None:
+    """The compiled closed forms (:mod:`robokin.ik._jit_closed`), once :func:`load` has run."""
+    return None if _state["mode"] == "0" else _state.get("closed")  # type: ignore[return-value]
 
 
 def why_not() -> str | None:
@@ -68,6 +73,11 @@ def why_not() -> str | None:
     if _state["kernel"] is not None:
         return None
     return _state["failed"] or "not loaded yet (auto mode: loads after sustained IK work)"  # type: ignore[return-value]
+
+
+def loaded() -> ModuleType | None:
+    """The kernel if it is loaded and not disabled; never loads it."""
+    return None if _state["mode"] == "0" else _state["kernel"]  # type: ignore[return-value]
 
 
 def for_solve() -> ModuleType | None:

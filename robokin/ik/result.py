@@ -9,6 +9,7 @@ from enum import Enum
 import numpy as np
 
 from robokin.errors import TargetError
+from robokin.ik import compiled
 
 
 class Solver(str, Enum):
@@ -82,6 +83,10 @@ class Target:
     @staticmethod
     def from_array(target: np.ndarray) -> Target:
         """A (3,) point or a (4, 4) homogeneous pose → :class:`Target`; anything else is a TargetError."""
+        if type(target) is np.ndarray and target.shape == (4, 4) and target.dtype == np.float64:
+            kernel = compiled.loaded()
+            if kernel is not None and kernel.pose_is_valid(target):  # the same test, compiled
+                return Target(target[:3, 3].copy(), target[:3, :3].copy())
         arr = np.asarray(target, dtype=float)
         if arr.shape == (3,):
             if not math.isfinite(arr[0] + arr[1] + arr[2]):

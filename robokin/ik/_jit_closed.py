@@ -1,0 +1,205 @@
+"""Compiled closed forms (numba): :class:`robokin.ik.analytic.WaistPlanar` candidates and the common pick —
+every candidate fitted into the limits by whole turns, nearest the seed first, duplicates dropped, each
+checked by FK — as :meth:`robokin.arm.Arm._ik_closed_form` does it, operation for operation.
+
+Loaded with :mod:`robokin.ik._jit` by :mod:`robokin.ik.compiled`; never imported at ``import robokin``.
+A WaistPlanar comes packed by :meth:`robokin.ik.analytic.WaistPlanar.packed` as one float array ``W``:
+o1, z1, u0, v0, n2, P2, ex, ey (3 each), R_tool0 (9, row-major), u1, u2, w0 (2 each), s3, s4.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from robokin.ik._jit import fit_nearest, pose_error, state, workspace
+
+
+@njit(cache=True, nogil=True)
+def _wrap(a):
+    a = np.fmod(a + math.pi, 2 * math.pi)  # C fmod, as math.fmod
+    if a <= 0:
+        a += 2 * math.pi
+    return a - math.pi
+
+
+@njit(cache=True, nogil=True)
+def _dot(W, i, v0, v1, v2):
+    return v0 * W[i] + v1 * W[i + 1] + v2 * W[i + 2]
+
+
+@njit(cache=True, nogil=True)
+def _two_link_push(wx, wy, l1, l2, phi0, beta, q1, psi, s3, s4, out, k):
+    """Both elbows of the lecture's two-link solution for the wrist point, appended to ``out`` from row k."""
+    r2 = wx * wx + wy * wy
+    cos_g = max(-1.0, min(1.0, (r2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)))
+    g = math.acos(cos_g)
+    count = 2 if g > 1e-12 else 1
+    for b in range(count):
+        gamma = g if b == 0 else -g
+        q2 = math.atan2(wy, wx) - phi0 - math.atan2(l2 * math.sin(gamma), l1 + l2 * math.cos(gamma))
+        q3 = s3 * (gamma - beta)
+        q4 = s4 * (psi - q2 - s3 * q3)
+        out[k, 0], out[k, 1], out[k, 2], out[k, 3] = _wrap(q1), _wrap(q2), _wrap(q3), _wrap(q4)
+        k += 1
+    return k
+
+
+@njit(cache=True, nogil=True)
+def waist_planar_pose(W, p_t, R_t, out):
+    """:meth:`WaistPlanar.solve` into ``out`` (≥ 4 rows); returns how many candidates."""
+    d0, d1, d2 = p_t[0] - W[0], p_t[1] - W[1], p_t[2] - W[2]
+    hx, hy = _dot(W, 6, d0, d1, d2), _dot(W, 9, d0, d1, d2)
+    if math.hypot(hx, hy) < 1e-9:
+        return 0
+    phi = math.atan2(hy, hx)
+    u1x, u1y, u2x, u2y, w0x, w0y, s3, s4 = W[33], W[34], W[35], W[36], W[37], W[38], W[39], W[40]
+    l1, l2 = math.hypot(u1x, u1y), math.hypot(u2x, u2y)
+    phi0 = math.atan2(u1y, u1x)
+    beta = math.atan2(u2y, u2x) - phi0
+    z0, z1, z2 = W[3], W[4], W[5]
+    K = np.array([[0.0, -z2, z1], [z2, 0.0, -z0], [-z1, z0, 0.0]])
+    KK = K @ K
+    Rt0 = W[24:33].reshape(3, 3)
+    M = R_t @ Rt0.T
+    k = 0
+    for b in range(2):
+        q1 = phi if b == 0 else phi + math.pi
+        sq, cq = math.sin(q1), math.cos(q1)
+        R_back = np.eye(3) - sq * K + (1.0 - cq) * KK
+        pl0 = R_back[0, 0] * d0 + R_back[0, 1] * d1 + R_back[0, 2] * d2 + W[0] - W[15]
+        pl1 = R_back[1, 0] * d0 + R_back[1, 1] * d1 + R_back[1, 2] * d2 + W[1] - W[16]
+        pl2 = R_back[2, 0] * d0 + R_back[2, 1] * d1 + R_back[2, 2] * d2 + W[2] - W[17]
+        R_rel = R_back @ M
+        w0 = R_rel[2, 1] - R_rel[1, 2]
+        w1 = R_rel[0, 2] - R_rel[2, 0]
+        w2 = R_rel[1, 0] - R_rel[0, 1]
+        psi = math.atan2(0.5 * _dot(W, 12, w0, w1, w2), 0.5 * (R_rel[0, 0] + R_rel[1, 1] + R_rel[2, 2] - 1))
+        x, y = _dot(W, 18, pl0, pl1, pl2), _dot(W, 21, pl0, pl1, pl2)
+        cp, sp = math.cos(psi), math.sin(psi)
+        wx = x - (cp * w0x - sp * w0y)
+        wy = y - (sp * w0x + cp * w0y)
+        r = math.hypot(wx, wy)
+        if r > l1 + l2 + 1e-9 or r < abs(l1 - l2) - 1e-9:
+            continue
+        k = _two_link_push(wx, wy, l1, l2, phi0, beta, q1, psi, s3, s4, out, k)
+    return k
+
+
+@njit(cache=True, nogil=True)
+def waist_planar_point(W, p_t, psi_seed, out):
+    """:meth:`WaistPlanar.solve_position` into ``out`` (≥ 16 rows); returns how many candidates."""
+    d0, d1, d2 = p_t[0] - W[0], p_t[1] - W[1], p_t[2] - W[2]
+    hx, hy, vz = _dot(W, 6, d0, d1, d2), _dot(W, 9, d0, d1, d2), _dot(W, 3, d0, d1, d2)
+    phi, hr = math.atan2(hy, hx), math.hypot(hx, hy)
+    u1x, u1y, u2x, u2y, w0x, w0y, s3, s4 = W[33], W[34], W[35], W[36], W[37], W[38], W[39], W[40]
+    l1, l2 = math.hypot(u1x, u1y), math.hypot(u2x, u2y)
+    phi0 = math.atan2(u1y, u1x)
+    beta = math.atan2(u2y, u2x) - phi0
+    bw, ang_w0 = math.hypot(w0x, w0y), math.atan2(w0y, w0x)
+    k = 0
+    for b in range(2):
+        q1, sign = (phi, 1.0) if b == 0 else (phi + math.pi, -1.0)
+        r0 = W[0] - W[15] + sign * hr * W[6] + vz * W[3]
+        r1 = W[1] - W[16] + sign * hr * W[7] + vz * W[4]
+        r2 = W[2] - W[17] + sign * hr * W[8] + vz * W[5]
+        cx, cy = _dot(W, 18, r0, r1, r2), _dot(W, 21, r0, r1, r2)
+        A = math.hypot(cx, cy)
+        if A * bw < 1e-12:
+            continue
+        c_lo = (A * A + bw * bw - (l1 + l2) ** 2) / (2 * A * bw)
+        c_hi = (A * A + bw * bw - (l1 - l2) ** 2) / (2 * A * bw)
+        if c_lo > 1.0 or c_hi < -1.0:
+            continue
+        t_min = math.acos(max(-1.0, min(1.0, c_hi))) + 1e-9
+        t_max = math.acos(max(-1.0, min(1.0, c_lo))) - 1e-9
+        delta = math.atan2(cy, cx) - ang_w0
+        seed_t = _wrap(psi_seed - delta)
+        for c in range(4):
+            arc = 1.0 if c % 2 == 0 else -1.0
+            t = 0.5 * (t_min + t_max) if c >= 2 else min(max(arc * seed_t, t_min), t_max)
+            psi = delta + arc * t
+            cp, sp = math.cos(psi), math.sin(psi)
+            wx, wy = cx - (cp * w0x - sp * w0y), cy - (sp * w0x + cp * w0y)
+            k = _two_link_push(wx, wy, l1, l2, phi0, beta, q1, psi, s3, s4, out, k)
+    return k
+
+
+@njit(cache=True, nogil=True)
+def pick(cands, count, L, modified, B, Tt, lower, upper, p_t, R_t, pose, q_near, tol_m, tol_rad, pick_one,
+         sols, errs):
+    """Of ``count`` candidates: fit each into the limits by whole turns nearest ``q_near``, order by
+    distance to it (stable), drop duplicates (every joint within 1e-4 of a kept one), keep those that FK
+    puts within the tolerances, into ``sols`` / ``errs`` (position m, angle rad); with ``pick_one`` only
+    the nearest that passes. Returns how many were kept."""
+    n = L.shape[0]
+    fitted = np.empty((count, n))
+    dist = np.empty(count)
+    m = 0
+    for i in range(count):
+        if fit_nearest(cands[i], L, lower, upper, q_near, fitted[m]):
+            s = 0.0
+            for j in range(n):
+                s += (fitted[m, j] - q_near[j]) ** 2
+            dist[m] = math.sqrt(s)
+            m += 1
+    order = np.argsort(dist[:m], kind="mergesort")
+    kept = np.empty((m, n))
+    n_kept = 0
+    ws = workspace(n)
+    T, axes, origins = ws[0], ws[1], ws[2]
+    e = ws[6]
+    n_out = 0
+    for oi in range(m):
+        f = fitted[order[oi]]
+        dup = False
+        for g in range(n_kept):
+            worst = 0.0
+            for j in range(n):
+                worst = max(worst, abs(f[j] - kept[g, j]))
+            if worst < 1e-4:
+                dup = True
+                break
+        if dup:
+            continue
+        kept[n_kept] = f
+        n_kept += 1
+        state(L, modified, B, Tt, f, axes, origins, T)
+        pos, ang = pose_error(T, p_t, R_t, pose, e)
+        if pose:  # the angle as Arm._errors measures it: acos of the trace, clipped
+            c = 0.0
+            for a in range(3):
+                for b in range(3):
+                    c += R_t[a, b] * T[a, b]
+            ang = math.acos(min(1.0, max(-1.0, (c - 1.0) * 0.5)))
+        if pos < tol_m and (not pose or ang < tol_rad):
+            sols[n_out] = f
+            errs[n_out, 0], errs[n_out, 1] = pos, ang
+            n_out += 1
+            if pick_one:
+                break
+    return n_out
+
+
+@njit(cache=True, nogil=True)
+def waist_planar_many(W, L, modified, B, Tt, lower, upper, P_t, R_t, pose, Q0, s3, s4, tol_m, tol_rad, Q,
+                      success, err):
+    """The closed form for every row (poses, or points with the free pitch nearest the seed's), as one
+    :meth:`Arm.ik` call each; rows with no valid branch keep ``success`` False."""
+    n = L.shape[0]
+    cands = np.empty((16, n))
+    sols = np.empty((16, n))
+    errs = np.empty((16, 2))
+    for i in range(P_t.shape[0]):
+        if pose:
+            count = waist_planar_pose(W, P_t[i], R_t[i], cands)
+        else:
+            count = waist_planar_point(W, P_t[i], Q0[i, 1] + s3 * Q0[i, 2] + s4 * Q0[i, 3], cands)
+        got = pick(cands, count, L, modified, B, Tt, lower, upper, P_t[i], R_t[i if pose else 0], pose, Q0[i],
+                   tol_m, tol_rad, True, sols, errs)
+        success[i] = got > 0
+        if got:
+            Q[i] = sols[0]
+            err[i, 0], err[i, 1] = errs[0, 0], errs[0, 1]
