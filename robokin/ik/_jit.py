@@ -141,13 +141,18 @@ def pose_error(T, p_t, R_t, pose, e):
     w0 = 0.0
     w1 = 0.0
     w2 = 0.0
-    for k in range(3):  # R_err = Σ t_k r_kᵀ ; w = Σ r_k × t_k
+    for k in range(3):  # R_err = Σ t_k r_kᵀ ; w = Σ r_k × t_k (summed left to right, as the pure path)
         t0, t1, t2 = R_t[0, k], R_t[1, k], R_t[2, k]
         r0, r1, r2 = T[0, k], T[1, k], T[2, k]
-        tr += t0 * r0 + t1 * r1 + t2 * r2
-        w0 += r1 * t2 - r2 * t1
-        w1 += r2 * t0 - r0 * t2
-        w2 += r0 * t1 - r1 * t0
+        tr = tr + t0 * r0
+        tr = tr + t1 * r1
+        tr = tr + t2 * r2
+        w0 = w0 + r1 * t2
+        w0 = w0 - r2 * t1
+        w1 = w1 + r2 * t0
+        w1 = w1 - r0 * t2
+        w2 = w2 + r0 * t1
+        w2 = w2 - r1 * t0
     c = min(1.0, max(-1.0, (tr - 1.0) * 0.5))
     angle = math.acos(c)
     if angle < 1e-6:

@@ -1,0 +1,209 @@
+"""The compiled kernel (numba) against the pure-Python path: the same FK, Jacobians, errors, steps and IK
+answers on random arms; the policy that keeps numba out of ``import robokin``; the fallback without numba."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import robokin
+from robokin.ik import compiled, numeric
+from robokin.ik.result import IKOptions, Target
+from robokin.spec import ArmSpec
+from tests.conftest import CONFIGS, ROOT, random_q
+from tests.test_fk import random_specs
+from tests.test_ik import check_reaches, random_arms
+
+K = compiled.load()
+pytestmark = pytest.mark.skipif(K is None, reason=f"compiled kernel unavailable: {compiled.why_not()}")
+SHIPPED_IK = ["openmanipulator_x", "widowx_250_6dof", "ur5", "puma560", "panda", "scara_cobra600"]
+
+
+@pytest.fixture
+def pure() -> Iterator[None]:
+    """Run the test body on the pure-Python path, then restore the mode."""
+    before = compiled.mode()
+    compiled.set_mode("0")
+    yield
+    compiled.set_mode(before)
+
+
+def _with(mode: str, fn):
+    before = compiled.mode()
+    compiled.set_mode(mode)
+    try:
+        return fn()
+    finally:
+        compiled.set_mode(before)
+
+
+@settings(max_examples=120, deadline=None, derandomize=True)
+@given(spec=random_specs(), seed=st.integers(0, 2**32 - 1))
+def test_fk_and_jacobian_agree_on_random_arms(spec: ArmSpec, seed: int):
+    arm = robokin.Arm(spec)
+    L, modified, B, Tt = arm.chain.packed
+    Q = np.array([random_q(arm, np.random.default_rng(seed + k)) for k in range(3)])
+    T_ref, axes, origins, _ = arm.chain.batch_state(Q)
+    J_ref = arm.chain.batch_jacobian(T_ref, axes, origins)
+    np.testing.assert_allclose(K.fk_many(L, modified, B, Tt, Q), T_ref, atol=1e-9, rtol=0)
+    for q, T, J in zip(Q, T_ref, J_ref):
+        np.testing.assert_allclose(K.fk(L, modified, B, Tt, q), T, atol=1e-9, rtol=0)
+        np.testing.assert_allclose(K.jacobian(L, modified, B, Tt, q), J, atol=1e-9, rtol=0)
+        st_ = arm.chain.scalar_state(q.tolist())
+        np.testing.assert_allclose(np.array(arm.chain.scalar_jacobian(st_)), J, atol=1e-9, rtol=0)
+
+
+def test_fk_of_bad_joint_values_still_raises():
+    arm = robokin.load_arm(CONFIGS / "ur5.yaml")
+    for bad in ([0.0] * 5, [math.nan] * 6, [math.inf, 0, 0, 0, 0, 0], "abc", np.zeros((2, 3))):
+        with pytest.raises(robokin.JointValueError):
+            arm.fk(bad)
+
+
+@settings(max_examples=80, deadline=None, derandomize=True)
+@given(spec=random_specs().filter(lambda s: s.dof >= 2), seed=st.integers(0, 2**32 - 1),
+       near_half_turn=st.booleans())
+def test_pose_error_and_lm_step_agree(spec: ArmSpec, seed: int, near_half_turn: bool):
+    arm = robokin.Arm(spec)
+    rng = np.random.default_rng(seed)
+    q, q_t = random_q(arm, rng), random_q(arm, rng)
+    T_t = arm.fk(q_t)
+    T = arm.fk(q)
+    if near_half_turn:  # a target rotated by almost π from the tool: the logarithm's special branch
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        Kx = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        t = math.pi - 1e-4
+        R = np.eye(3) + math.sin(t) * Kx + (1 - math.cos(t)) * (Kx @ Kx)  # Rodrigues
+        T_t = T_t.copy()
+        T_t[:3, :3] = R @ T[:3, :3]
+    st_ = arm.chain.scalar_state(q.tolist())
+    R_cols = tuple(map(tuple, T_t[:3, :3].T.tolist()))
+    for pose in (False, True):
+        e_ref, pos_ref, ang_ref = numeric.pose_error(st_, tuple(T_t[:3, 3]), R_cols if pose else None)
+        e = np.empty(6)
+        pos, ang = K.pose_error(T, T_t[:3, 3].copy(), T_t[:3, :3].copy(), pose, e)
+        m = len(e_ref)
+        np.testing.assert_allclose(e[:m], e_ref, atol=1e-9, rtol=0)
+        assert abs(pos - pos_ref) < 1e-9 and abs(ang - ang_ref) < 1e-9
+        J = np.array(arm.chain.scalar_jacobian(st_, position_only=not pose))
+        lam = 0.1 * 0.5 * float(np.dot(e_ref, e_ref)) + 1e-9
+        step_ref = numeric.lm_step(J.tolist(), list(e_ref), lam)
+        n = arm.dof
+        dq = np.empty(n)
+        k = max(6, n)
+        ok = K.lm_step(np.ascontiguousarray(J), np.array(e_ref + [0.0] * (6 - m)), lam, m, n, np.empty((k, k)),
+                       np.empty(6), dq)
+        assert ok == (step_ref is not None)
+        if ok:
+            np.testing.assert_allclose(dq, step_ref, atol=1e-9 * max(1.0, float(np.max(np.abs(dq)))), rtol=0)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(spec=random_arms(), seed=st.integers(0, 2**32 - 1))
+def test_ik_answers_agree_on_random_arms(spec: ArmSpec, seed: int):
+    """The same solve on both paths: the same success, joint values, errors, iterations and searches."""
+    arm = robokin.Arm(spec)
+    T = arm.fk(random_q(arm, np.random.default_rng(seed)))
+    for target in (T[:3, 3], T):
+        if target.ndim == 2 and arm.dof < 6:
+            continue
+        fast = _with("1", lambda: arm.ik(target, timeout_s=30.0))  # noqa: B023
+        slow = _with("0", lambda: arm.ik(target, timeout_s=30.0))  # noqa: B023
+        assert (fast.success, fast.iterations, fast.searches) == (slow.success, slow.iterations, slow.searches)
+        np.testing.assert_allclose(fast.q, slow.q, atol=1e-9, rtol=0)
+        assert abs(fast.position_error - slow.position_error) < 1e-9
+
+
+@pytest.mark.parametrize("name", SHIPPED_IK)
+def test_shipped_arms_same_answers_single_and_batch(name: str):
+    """Pure and compiled single solves agree; the compiled batch gives each row the single solve's answer."""
+    arm = robokin.load_arm(CONFIGS / f"{name}.yaml")
+    rng = np.random.default_rng(7)
+    T = arm.fk(np.array([random_q(arm, rng) for _ in range(12)]))
+    for targets in (T[:, :3, 3], T):
+        fast = [_with("1", lambda t=t: arm.ik(t)) for t in targets]
+        slow = [_with("0", lambda t=t: arm.ik(t)) for t in targets]
+        batch = _with("1", lambda targets=targets: arm.ik_batch(targets, threads=2))
+        for i, (f, s) in enumerate(zip(fast, slow)):
+            assert f.success and s.success and batch.success[i]
+            assert f.method == s.method
+            np.testing.assert_allclose(f.q, s.q, atol=1e-9, rtol=0)
+            np.testing.assert_allclose(batch.q[i], f.q, atol=1e-9, rtol=0)
+            check_reaches(arm, f, T[i], targets.ndim == 3)
+
+
+def test_waist_planar_closed_form_lists_the_same_branches():
+    arm = robokin.load_arm(CONFIGS / "openmanipulator_x.yaml")
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q0, q_t = random_q(arm, rng), random_q(arm, rng)
+        T = arm.fk(q_t)
+        fast = _with("1", lambda: arm.ik(T, q0))  # noqa: B023
+        slow = _with("0", lambda: arm.ik(T, q0))  # noqa: B023
+        assert fast.method == slow.method == "analytic"
+        assert len(fast.solutions) == len(slow.solutions) >= 1
+        for a, b in zip(fast.solutions, slow.solutions):
+            np.testing.assert_allclose(a, b, atol=1e-9, rtol=0)
+        d = [np.linalg.norm(s - q0) for s in fast.solutions]
+        assert d == sorted(d)  # nearest the seed first
+
+
+def test_limits_honoured_and_unreachable_fails_on_the_kernel():
+    yaml_arm = robokin.load_arm(CONFIGS / "puma560.yaml")
+    rng = np.random.default_rng(11)
+    T = yaml_arm.fk(random_q(yaml_arm, rng))
+    res = _with("1", lambda: yaml_arm.ik(T, max_searches=3))
+    assert res.success and yaml_arm.within_limits(res.q)
+    far = T.copy()
+    far[:3, 3] = [0.0, 0.0, 0.8]  # inside the reach ball, off the workspace for this orientation
+    res = _with("1", lambda: yaml_arm.ik(far, max_searches=5))
+    assert not res.success and "no solution in 5 searches" in res.reason
+    assert yaml_arm.within_limits(res.q)
+
+
+def test_compiled_search_with_all_solutions_matches_pure():
+    arm = robokin.load_arm(CONFIGS / "ur5.yaml")
+    T = arm.fk(random_q(arm, np.random.default_rng(5)))
+    opts = IKOptions(max_searches=20)
+    tgt = Target.from_array(T)
+    fast = numeric.search_compiled(K, arm.chain, tgt, arm.ik_seed, opts, want_all=True)
+    slow = numeric.search(arm.chain, tgt, arm.ik_seed, opts, want_all=True)
+    assert (fast.iterations, fast.searches) == (slow.iterations, slow.searches)
+    assert len(fast.solutions) == len(slow.solutions) >= 2
+    for (qa, pa, aa), (qb, pb, ab) in zip(fast.solutions, slow.solutions):
+        np.testing.assert_allclose(qa, qb, atol=1e-9, rtol=0)
+        assert abs(pa - pb) < 1e-9 and abs(aa - ab) < 1e-9
+
+
+def _python(code: str, **env: str) -> str:
+    import os
+
+    full_env = {k: v for k, v in os.environ.items() if k != "ROBOKIN_COMPILED"} | env
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, env=full_env,
+                         timeout=300, check=True)
+    return out.stdout.strip()
+
+
+def test_import_and_one_solve_do_not_load_numba():
+    code = ("import sys, robokin; a = robokin.load_arm('configs/ur5.yaml'); r = a.ik([0.3, 0.2, 0.1]); "
+            "print(r.success, 'numba' in sys.modules)")
+    assert _python(code) == "True False"
+
+
+def test_without_numba_the_python_path_serves():
+    code = ("import sys; sys.modules['numba'] = None\n"
+            "import robokin\nfrom robokin.ik import compiled\n"
+            "a = robokin.load_arm('configs/panda.yaml')\n"
+            "T = a.fk([0.1, -0.2, 0.3, -1.5, 0.2, 1.2, 0.4])\n"
+            "r = a.ik(T); b = a.ik_batch(T[None])\n"
+            "print(r.success, bool(b.success[0]), compiled.load() is None,\n"
+            "      'numba not importable' in compiled.why_not())")
+    assert _python(code, ROBOKIN_COMPILED="1") == "True True True True"
