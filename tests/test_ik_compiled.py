@@ -92,7 +92,7 @@ def test_pose_error_and_lm_step_agree(spec: ArmSpec, seed: int, near_half_turn: 
         pos, ang = K.pose_error(T, T_t[:3, 3].copy(), T_t[:3, :3].copy(), pose, e)
         m = len(e_ref)
         np.testing.assert_allclose(e[:m], e_ref, atol=1e-9, rtol=0)
-        assert abs(pos - pos_ref) < 1e-9 and abs(ang - ang_ref) < 1e-9
+        assert abs(pos - pos_ref) < 1e-9 and abs(ang - ang_ref) < 1e-9  # the same sums in the same order
         J = np.array(arm.chain.scalar_jacobian(st_, position_only=not pose))
         lam = 0.1 * 0.5 * float(np.dot(e_ref, e_ref)) + 1e-9
         step_ref = numeric.lm_step(J.tolist(), list(e_ref), lam)
@@ -180,7 +180,8 @@ def test_compiled_search_with_all_solutions_matches_pure():
     assert len(fast.solutions) == len(slow.solutions) >= 2
     for (qa, pa, aa), (qb, pb, ab) in zip(fast.solutions, slow.solutions):
         np.testing.assert_allclose(qa, qb, atol=1e-9, rtol=0)
-        assert abs(pa - pb) < 1e-9 and abs(aa - ab) < 1e-9
+        assert abs(pa - pb) < 1e-9
+        assert abs(aa - ab) < 1e-7  # an angle near 0 from acos resolves only to ~√ε: 1 ulp of q → 3e-8 rad
 
 
 def _python(code: str, **env: str) -> str:
