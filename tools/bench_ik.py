@@ -1,24 +1,30 @@
 #!/usr/bin/env python3
 """IK benchmark: success rate and time per solve on the benchmark arms, against roboticstoolbox if present.
 
-    python3 tools/dev.py bench-ik                 # 1000 targets per arm and task (about 5-10 minutes)
+    python3 tools/dev.py bench-ik                 # 1000 targets per arm and task (a few minutes)
     python3 tools/dev.py bench-ik --n 100 --arms ur5 panda
+    python3 tools/dev.py bench-ik --python        # the pure-Python path (ROBOKIN_COMPILED=0)
 
 For each arm, N targets come from FK of joint vectors drawn uniformly inside the limits (fixed seed, so
 every run solves the same targets). Each target is solved from the default seed (``Arm.ik_seed``; rtb gets the same
 seed), position-only and as a full pose. A solve counts as a success when the result lies inside the
 limits with position error < 0.1 mm and (for poses) orientation error < 1e-3 rad, as re-measured here by FK.
 When roboticstoolbox-python is importable, its C++ ``ik_LM`` solves the same targets on a model built from
-the same DH table, and the ratio of median times is printed. Prints a Markdown table (for BENCHMARKS.md).
+the same DH table, and the ratios to it are printed. The compiled kernel is loaded (and warmed on one solve
+per arm and task) before timing, as a long-running program has it; ``--python`` times the pure-Python path.
+Then FK of one pose: ``Arm.fk`` against pinocchio's ``forwardKinematics`` (pip ``pin``) when importable, on
+a model built from the same DH table. Prints Markdown tables (for BENCHMARKS.md) and the load average.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 import time
+import timeit
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import robokin  # noqa: E402
+from robokin.ik import compiled  # noqa: E402
 from robokin.spec import Convention  # noqa: E402
 
 ARMS = ["ur5", "puma560", "panda", "openmanipulator_x"]
@@ -85,6 +92,8 @@ def bench_arm(name: str, n: int, seed: int, progress: Progress, with_rtb: bool) 
         task = "pose" if pose else "position"
         targets = T if pose else T[:, :3, 3]
         bar = progress.add_task(f"{name} {task}", total=n)
+        arm.ik(targets[0])  # warm: loads the compiled kernel's cached code for this arm's shapes
+        arm.ik_batch(targets[:2])
         times = np.empty(n)
         Q = np.empty((n, arm.dof))
         ok = np.zeros(n, dtype=bool)
@@ -122,6 +131,8 @@ def bench_arm(name: str, n: int, seed: int, progress: Progress, with_rtb: bool) 
                         "rtb_median_us": float(np.median(rt) * 1e6), "rtb_p95_us": float(np.percentile(rt, 95) * 1e6),
                         "rtb_solves_per_s": float(n / rt.sum())})
             row["median_ratio"] = row["median_us"] / row["rtb_median_us"]
+            row["p95_ratio"] = row["p95_us"] / row["rtb_p95_us"]
+            row["batch_ratio"] = row["batch_solves_per_s"] / row["rtb_solves_per_s"]
         rows.append(row)
         progress.remove_task(bar)
     return rows
@@ -131,18 +142,101 @@ def markdown(rows: list[dict]) -> str:
     has_rtb = any("rtb_median_us" in r for r in rows)
     head = ["arm", "task", "success", "median µs", "p95 µs", "solves/s", "ik_batch success", "ik_batch solves/s"]
     if has_rtb:
-        head += ["rtb success", "rtb median µs", "rtb solves/s", "median ÷ rtb"]
+        head += ["rtb success", "rtb median µs", "rtb p95 µs", "rtb solves/s", "median ÷ rtb", "p95 ÷ rtb",
+                 "ik_batch ÷ rtb"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [r["arm"], r["task"], f"{100 * r['success']:.1f}%", f"{r['median_us']:.0f}", f"{r['p95_us']:.0f}",
                  f"{r['solves_per_s']:.0f}", f"{100 * r['batch_success']:.1f}%", f"{r['batch_solves_per_s']:.0f}"]
         if has_rtb:
             if "rtb_median_us" in r:
-                cells += [f"{100 * r['rtb_success']:.1f}%", f"{r['rtb_median_us']:.0f}",
-                          f"{r['rtb_solves_per_s']:.0f}", f"{r['median_ratio']:.1f}×"]
+                cells += [f"{100 * r['rtb_success']:.1f}%", f"{r['rtb_median_us']:.0f}", f"{r['rtb_p95_us']:.0f}",
+                          f"{r['rtb_solves_per_s']:.0f}", f"{r['median_ratio']:.2f}×", f"{r['p95_ratio']:.2f}×",
+                          f"{r['batch_ratio']:.1f}×"]
             else:
-                cells += ["-"] * 4
+                cells += ["-"] * 7
         lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def pin_model(spec: robokin.ArmSpec):
+    """The same DH table as a pinocchio model with the tool as a frame, or None without pinocchio.
+
+    Each link's joint motion is pulled to the front of its transform (Rz(θ0 + q) = Rz(q)·Rz(θ0), Tz(d0 + q)
+    = Tz(q)·Tz(d0)), so every joint is a pinocchio RZ / PZ joint between fixed placements."""
+    try:
+        import pinocchio as pin
+    except ImportError:
+        return None
+
+    def se3(T: np.ndarray):
+        return pin.SE3(T[:3, :3].copy(), T[:3, 3].copy())
+
+    def rz(t: float) -> np.ndarray:
+        T = np.eye(4)
+        T[:2, :2] = [[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]]
+        return T
+
+    def rx(t: float) -> np.ndarray:
+        T = np.eye(4)
+        T[1:3, 1:3] = [[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]]
+        return T
+
+    def tz(d: float) -> np.ndarray:
+        T = np.eye(4)
+        T[2, 3] = d
+        return T
+
+    def tx(a: float) -> np.ndarray:
+        T = np.eye(4)
+        T[0, 3] = a
+        return T
+
+    model = pin.Model()
+    parent, carry = 0, np.array(spec.T_world_base, dtype=float)
+    for i, j in enumerate(spec.joints):
+        kind = pin.JointModelRZ() if j.is_revolute else pin.JointModelPZ()
+        fixed_after = rz(j.theta_rad) @ tz(j.d_m) if j.is_revolute else tz(j.d_m)
+        if spec.convention is Convention.STANDARD:
+            before = np.eye(4) if j.is_revolute else rz(j.theta_rad)
+            placement, carry_next = carry @ before, fixed_after @ tx(j.a_m) @ rx(j.alpha_rad)
+        else:
+            before = rx(j.alpha_rad) @ tx(j.a_m) @ (np.eye(4) if j.is_revolute else rz(j.theta_rad))
+            placement, carry_next = carry @ before, fixed_after
+        parent = model.addJoint(parent, kind, se3(placement), f"j{i}")
+        carry = carry_next
+    tool = se3(carry @ np.array(spec.T_flange_tool))
+    frame = model.addFrame(pin.Frame("tool", parent, 0, tool, pin.FrameType.OP_FRAME))
+    return pin, model, frame
+
+
+def bench_fk(names: list[str]) -> str:
+    """Time per FK of one pose: robokin ``Arm.fk`` (4×4 numpy) against pinocchio when importable."""
+    lines = ["| arm | robokin Arm.fk µs | kernel | pinocchio forwardKinematics µs | pinocchio + tool frame µs | "
+             "Arm.fk ÷ pinocchio | max pose difference m |", "|---|---|---|---|---|---|---|"]
+    for name in names:
+        arm = robokin.load_arm(ROOT / "configs" / f"{name}.yaml")
+        q = arm.ik_seed + 0.1
+        arm.fk(q)
+        t_rk = min(timeit.repeat(lambda: arm.fk(q), number=20000, repeat=5)) / 20000 * 1e6  # noqa: B023
+        kernel = "compiled" if compiled.loaded() is not None else "python"
+        pm = pin_model(arm.spec)
+        if pm is None:
+            lines.append(f"| {name} | {t_rk:.2f} | {kernel} | not installed | - | - | - |")
+            continue
+        pin, model, frame = pm
+        data = model.createData()
+        t_pin = min(timeit.repeat(lambda: pin.forwardKinematics(model, data, q),  # noqa: B023
+                                  number=20000, repeat=5)) / 20000 * 1e6
+
+        def fk_tool():
+            pin.forwardKinematics(model, data, q)  # noqa: B023
+            return pin.updateFramePlacement(model, data, frame)  # noqa: B023
+
+        t_pin_tool = min(timeit.repeat(fk_tool, number=20000, repeat=5)) / 20000 * 1e6
+        diff = float(np.max(np.abs(fk_tool().homogeneous - arm.fk(q))))
+        lines.append(f"| {name} | {t_rk:.2f} | {kernel} | {t_pin:.2f} | {t_pin_tool:.2f} | {t_rk / t_pin:.2f}× | "
+                     f"{diff:.1e} |")
     return "\n".join(lines)
 
 
@@ -152,15 +246,28 @@ def main() -> int:
     ap.add_argument("--arms", nargs="+", default=ARMS, choices=[*ARMS, "widowx_250_6dof", "scara_cobra600"])
     ap.add_argument("--seed", type=int, default=2026, help="seed of the random joint vectors (default 2026)")
     ap.add_argument("--no-rtb", action="store_true", help="skip roboticstoolbox even when installed")
+    ap.add_argument("--python", action="store_true", help="time the pure-Python path (no compiled kernel)")
+    ap.add_argument("--no-fk", action="store_true", help="skip the FK table")
     ap.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     args = ap.parse_args()
+    compiled.set_mode("0" if args.python else "1")
+    t0 = time.perf_counter()
+    compiled.load()
+    load_s = time.perf_counter() - t0
+    load_before = os.getloadavg()
     rows: list[dict] = []
     with Progress(transient=True) as progress:
         for name in args.arms:
             rows += bench_arm(name, args.n, args.seed, progress, not args.no_rtb)
     print(f"robokin {robokin.__version__}, Python {platform.python_version()}, numpy {np.__version__}, "
           f"{platform.machine()}, {platform.processor() or platform.platform()}")
+    path = "pure Python" if compiled.loaded() is None else f"compiled kernel (loaded in {load_s:.2f} s)"
+    print(f"IK path: {path}; ik_batch threads: {os.cpu_count()}; load average before "
+          f"{load_before[0]:.2f}, after {os.getloadavg()[0]:.2f}")
     print(markdown(rows))
+    if not args.no_fk:
+        print()
+        print(bench_fk(args.arms))
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2))
     return 0
