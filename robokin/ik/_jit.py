@@ -250,12 +250,10 @@ def lm_step(J, e, lam, m, n, A, y, dq):
 
 @njit(cache=True, nogil=True)
 def workspace(n):
-    """Scratch arrays for :func:`search_ws` (one set per thread): T, axes, origins, J, A, y, e, dq, q, and a
-    second T, axes, origins, e, q for the accept/reject variant's trial step."""
+    """Scratch arrays for :func:`search_ws` (one set per thread): T, axes, origins, J, A, y, e, dq, q."""
     k = max(6, n)
     return (np.empty((4, 4)), np.empty((n, 3)), np.empty((n, 3)), np.empty((6, n)), np.empty((k, k)),
-            np.empty(6), np.empty(6), np.empty(n), np.empty(n),
-            np.empty((4, 4)), np.empty((n, 3)), np.empty((n, 3)), np.empty(6), np.empty(n))
+            np.empty(6), np.empty(6), np.empty(n), np.empty(n))
 
 
 @njit(cache=True, nogil=True)
@@ -277,7 +275,7 @@ def search_ws(L, modified, B, Tt, lower, upper, p_t, R_t, pose, seeds, n_seeds, 
     """:func:`search` with caller-owned scratch arrays ``ws`` (from :func:`workspace`)."""
     n = L.shape[0]
     m = 6 if pose else 3
-    T, axes, origins, J, A, y, e, dq, q = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5], ws[6], ws[7], ws[8]
+    T, axes, origins, J, A, y, e, dq, q = ws
     near_m, near_rad = near * tol_m, near * tol_rad
     n_sol = 0
     iterations = 0
@@ -418,72 +416,3 @@ def pose_is_valid(T):
                    abs(d * g + e * h + f * i))
     return not (gram_err > 1e-6 or det < 0)
 
-
-@njit(cache=True, nogil=True)
-def search_ar_ws(L, modified, B, Tt, lower, upper, p_t, R_t, pose, seeds, n_seeds, tol_m, tol_rad,
-                 max_iterations, patience, progress, k_e, w_bar, near, want_all, sol_q, sol_err, best, ws):
-    """Accept/reject LM: a step that does not lower ½‖e‖² is taken back and the damping raised ×4 (a
-    taken step lowers it ×2, to no less than the error-scaled λ); otherwise as :func:`search_ws`."""
-    n = L.shape[0]
-    m = 6 if pose else 3
-    T, axes, origins, J, A, y, e, dq, q = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5], ws[6], ws[7], ws[8]
-    T2, axes2, origins2, e2, q2 = ws[9], ws[10], ws[11], ws[12], ws[13]
-    near_m, near_rad = near * tol_m, near * tol_rad
-    n_sol = 0
-    iterations = 0
-    searches = 0
-    for s_i in range(n_seeds):
-        searches += 1
-        for j in range(n):
-            q[j] = seeds[s_i, j]
-        state(L, modified, B, Tt, q, axes, origins, T)
-        pos, ang = pose_error(T, p_t, R_t, pose, e)
-        E = 0.0
-        for r in range(m):
-            E += e[r] * e[r]
-        E *= 0.5
-        best_E = math.inf
-        best_it = 0
-        mu = 1.0
-        for it in range(max_iterations + 1):
-            if best[n + 2] > E:
-                best[n + 2] = E
-                for j in range(n):
-                    best[j] = q[j]
-                best[n], best[n + 1] = pos, ang
-            if pos < tol_m and ang < tol_rad:
-                for j in range(n):
-                    sol_q[n_sol, j] = q[j]
-                sol_err[n_sol, 0], sol_err[n_sol, 1] = pos, ang
-                n_sol += 1
-                break
-            if best_E * progress > E:
-                best_E, best_it = E, it
-            elif (it - best_it >= patience and not (pos < near_m and ang < near_rad)) or it == max_iterations:
-                break
-            iterations += 1
-            jacobian_into(L, T, axes, origins, J, m)
-            if not lm_step(J, e, (k_e * E + w_bar) * mu, m, n, A, y, dq):
-                break
-            for j in range(n):
-                v = q[j] + dq[j]
-                q2[j] = min(max(v, lower[j]), upper[j])
-            state(L, modified, B, Tt, q2, axes2, origins2, T2)
-            pos2, ang2 = pose_error(T2, p_t, R_t, pose, e2)
-            E2 = 0.0
-            for r in range(m):
-                E2 += e2[r] * e2[r]
-            E2 *= 0.5
-            if E2 < E:
-                q, q2 = q2, q
-                T, T2 = T2, T
-                axes, axes2 = axes2, axes
-                origins, origins2 = origins2, origins
-                e, e2 = e2, e
-                E, pos, ang = E2, pos2, ang2
-                mu = max(1.0, mu * 0.5)
-            else:
-                mu *= 4.0
-        if n_sol > 0 and not want_all:
-            break
-    return n_sol, iterations, searches
