@@ -129,9 +129,10 @@ def test_shipped_arms_same_answers_single_and_batch(name: str):
     rng = np.random.default_rng(7)
     T = arm.fk(np.array([random_q(arm, rng) for _ in range(12)]))
     for targets in (T[:, :3, 3], T):
-        fast = [_with("1", lambda t=t: arm.ik(t)) for t in targets]
-        slow = [_with("0", lambda t=t: arm.ik(t)) for t in targets]
-        batch = _with("1", lambda targets=targets: arm.ik_batch(targets, threads=2))
+        # a generous time limit: on a loaded machine the pure path must not stop early and differ
+        fast = [_with("1", lambda t=t: arm.ik(t, timeout_s=60.0)) for t in targets]
+        slow = [_with("0", lambda t=t: arm.ik(t, timeout_s=60.0)) for t in targets]
+        batch = _with("1", lambda targets=targets: arm.ik_batch(targets, threads=2, timeout_s=60.0))
         for i, (f, s) in enumerate(zip(fast, slow)):
             assert f.success and s.success and batch.success[i]
             assert f.method == s.method
@@ -146,8 +147,8 @@ def test_waist_planar_closed_form_lists_the_same_branches():
     for _ in range(20):
         q0, q_t = random_q(arm, rng), random_q(arm, rng)
         T = arm.fk(q_t)
-        fast = _with("1", lambda: arm.ik(T, q0))  # noqa: B023
-        slow = _with("0", lambda: arm.ik(T, q0))  # noqa: B023
+        fast = _with("1", lambda: arm.ik(T, q0, timeout_s=60.0))  # noqa: B023
+        slow = _with("0", lambda: arm.ik(T, q0, timeout_s=60.0))  # noqa: B023
         assert fast.method == slow.method == "analytic"
         assert len(fast.solutions) == len(slow.solutions) >= 1
         for a, b in zip(fast.solutions, slow.solutions):
@@ -172,7 +173,7 @@ def test_limits_honoured_and_unreachable_fails_on_the_kernel():
 def test_compiled_search_with_all_solutions_matches_pure():
     arm = robokin.load_arm(CONFIGS / "ur5.yaml")
     T = arm.fk(random_q(arm, np.random.default_rng(5)))
-    opts = IKOptions(max_searches=20)
+    opts = IKOptions(max_searches=20, timeout_s=60.0)
     tgt = Target.from_array(T)
     fast = numeric.search_compiled(K, arm.chain, tgt, arm.ik_seed, opts, want_all=True)
     slow = numeric.search(arm.chain, tgt, arm.ik_seed, opts, want_all=True)

@@ -60,19 +60,27 @@ def waist_planar_pose(W, p_t, R_t, out):
     phi0 = math.atan2(u1y, u1x)
     beta = math.atan2(u2y, u2x) - phi0
     z0, z1, z2 = W[3], W[4], W[5]
-    K = np.array([[0.0, -z2, z1], [z2, 0.0, -z0], [-z1, z0, 0.0]])
-    KK = K @ K
-    Rt0 = W[24:33].reshape(3, 3)
-    M = R_t @ Rt0.T
+    M = np.empty((3, 3))  # R_t · R_tool0ᵀ
+    for i in range(3):
+        for j in range(3):
+            M[i, j] = R_t[i, 0] * W[24 + 3 * j] + R_t[i, 1] * W[25 + 3 * j] + R_t[i, 2] * W[26 + 3 * j]
+    R_back = np.empty((3, 3))
+    R_rel = np.empty((3, 3))
     k = 0
     for b in range(2):
         q1 = phi if b == 0 else phi + math.pi
         sq, cq = math.sin(q1), math.cos(q1)
-        R_back = np.eye(3) - sq * K + (1.0 - cq) * KK
+        # Rodrigues about z1 by −q1: I − sin(q1)·K + (1 − cos(q1))·K², K = [z1]×, K² = z1 z1ᵀ − I
+        c1 = 1.0 - cq
+        R_back[0, 0], R_back[0, 1], R_back[0, 2] = cq + c1 * z0 * z0, sq * z2 + c1 * z0 * z1, -sq * z1 + c1 * z0 * z2
+        R_back[1, 0], R_back[1, 1], R_back[1, 2] = -sq * z2 + c1 * z1 * z0, cq + c1 * z1 * z1, sq * z0 + c1 * z1 * z2
+        R_back[2, 0], R_back[2, 1], R_back[2, 2] = sq * z1 + c1 * z2 * z0, -sq * z0 + c1 * z2 * z1, cq + c1 * z2 * z2
         pl0 = R_back[0, 0] * d0 + R_back[0, 1] * d1 + R_back[0, 2] * d2 + W[0] - W[15]
         pl1 = R_back[1, 0] * d0 + R_back[1, 1] * d1 + R_back[1, 2] * d2 + W[1] - W[16]
         pl2 = R_back[2, 0] * d0 + R_back[2, 1] * d1 + R_back[2, 2] * d2 + W[2] - W[17]
-        R_rel = R_back @ M
+        for i in range(3):
+            for j in range(3):
+                R_rel[i, j] = R_back[i, 0] * M[0, j] + R_back[i, 1] * M[1, j] + R_back[i, 2] * M[2, j]
         w0 = R_rel[2, 1] - R_rel[1, 2]
         w1 = R_rel[0, 2] - R_rel[2, 0]
         w2 = R_rel[1, 0] - R_rel[0, 1]
