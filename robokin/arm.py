@@ -24,9 +24,9 @@ from robokin.chain import Chain
 from robokin.config import load_arm_spec
 from robokin.errors import JointValueError, TargetError
 from robokin.ik import compiled
-from robokin.ik.analytic import ClosedForm, Planar2R, WaistPlanar, fit_to_limits_batch
+from robokin.ik.analytic import ClosedForm, Planar2R, SphericalWrist, WaistPlanar, fit_to_limits_batch
 from robokin.ik.batch import solve_batch
-from robokin.ik.numeric import NEAR, search, search_compiled
+from robokin.ik.numeric import NEAR, WRIST_SEEDS, search, search_compiled, wrist_centre_search
 from robokin.ik.result import IKOptions, IKResult, Solver, Target
 from robokin.spec import ArmSpec
 
@@ -78,6 +78,7 @@ class Arm:
         self.chain = Chain(spec)
         self.planar2r = Planar2R.detect(self.chain)
         self.waist_planar = WaistPlanar.detect(self.chain)
+        self.spherical_wrist = SphericalWrist.detect(self.chain)
         self._reach_centre, self._reach = self.chain.reach_bound()
         self._rev = self.chain.revolute.tolist()
         self._lo = self.chain.lower.tolist()
@@ -337,6 +338,8 @@ class Arm:
         """Which closed form this arm's geometry admits (None: numerical IK only)."""
         if self.planar2r is not None:
             return "planar two-link (points)"
+        if self.spherical_wrist is not None:
+            return "spherical wrist (poses: wrist centre by LM on three joints, then the wrist in closed form)"
         if self.waist_planar is not None:
             return "waist + planar three-link (poses; points with the free pitch nearest the seed's)"
         return None
@@ -374,6 +377,8 @@ class Arm:
         with no valid branch falls through to the numerical search.
         """
         cf: ClosedForm
+        if self.spherical_wrist is not None and tgt.rotation is not None and not all_solutions:
+            return self._ik_spherical_wrist(tgt, q_seed, opts)
         if self.waist_planar is not None and not (all_solutions and tgt.position_only):
             kc = compiled.closed_forms() if compiled.for_solve() is not None else None
             if kc is not None:
@@ -408,6 +413,58 @@ class Arm:
         return IKResult(q=q_seed.copy(), success=False, position_error=float("nan"),
                         orientation_error=None if tgt.position_only else float("nan"), iterations=0,
                         reason=reason, searches=0, method="analytic")
+
+    def _ik_spherical_wrist(self, tgt: Target, q_seed: np.ndarray, opts: IKOptions) -> IKResult | None:
+        """A pose by Pieper's split (:class:`SphericalWrist`): from ``q0``, then from the first restarts (up
+        to :data:`WRIST_SEEDS` seeds), the wrist centre by LM on three joints and the wrist in closed form;
+        the branches that fit the limits and pass FK, nearest ``q0`` first. None: go on numerically."""
+        sw = self.spherical_wrist
+        assert sw is not None and tgt.rotation is not None
+        kc = compiled.closed_forms() if compiled.for_solve() is not None else None
+        restarts = self.chain.restart_seeds(opts.seed, opts.max_searches - 1)
+        n_seeds = min(WRIST_SEEDS, 1 + len(restarts))
+        if kc is not None:
+            return self._ik_spherical_wrist_compiled(kc, tgt, q_seed, opts, restarts, n_seeds)
+        R_t = tgt.rotation
+        W_t = tuple((tgt.position_m + R_t @ np.array(sw.w_tool)).tolist())
+        iterations = 0
+        for k in range(n_seeds):
+            seed = q_seed if k == 0 else restarts[k - 1]
+            q0 = np.clip(seed, self.chain.lower, self.chain.upper).tolist()
+            q, ok, it = wrist_centre_search(self.chain, sw.t_m, W_t, q0, opts)
+            iterations += it
+            if not ok:
+                continue
+            cands = [np.array(q[:3] + w) for w in sw.wrist(self.chain, q[:3], R_t)]
+            sols, errs = [], []
+            for cand in self._nearest_first(cands, q_seed):
+                pos_q, ang_q = self._errors(cand, tgt)
+                if pos_q < opts.tol_m and ang_q is not None and ang_q < opts.tol_rad:
+                    sols.append(cand)
+                    errs.append((pos_q, ang_q))
+            if sols:
+                return IKResult(q=sols[0], success=True, position_error=errs[0][0], orientation_error=errs[0][1],
+                                iterations=iterations, reason="closed-form wrist on the solved wrist centre",
+                                searches=k + 1, method="spherical wrist", solutions=tuple(sols))
+        return None
+
+    def _ik_spherical_wrist_compiled(self, kc: ModuleType, tgt: Target, q_seed: np.ndarray, opts: IKOptions,
+                                     restarts: np.ndarray, n_seeds: int) -> IKResult | None:
+        """:meth:`_ik_spherical_wrist` on the compiled kernel (the same seeds, steps, branches and pick)."""
+        sw = self.spherical_wrist
+        assert sw is not None
+        L, modified, B, Tt = self.chain.packed
+        sols, errs = np.empty((2, self.dof)), np.empty((2, 2))
+        got, iterations, searches = kc.spherical_wrist(
+            sw.packed(), L, modified, B, Tt, self.chain.lower, self.chain.upper, tgt.position_m, tgt.rotation,
+            q_seed, restarts, n_seeds - 1, float(opts.tol_m), float(opts.tol_rad), int(opts.max_iterations),
+            int(opts.patience), float(opts.progress), float(opts.error_damping), float(opts.damping), sols, errs)
+        if not got:
+            return None
+        return IKResult(q=sols[0].copy(), success=True, position_error=float(errs[0, 0]),
+                        orientation_error=float(errs[0, 1]), iterations=int(iterations),
+                        reason="closed-form wrist on the solved wrist centre", searches=int(searches),
+                        method="spherical wrist", solutions=tuple(sols[i].copy() for i in range(got)))
 
     def _ik_waist_planar_compiled(self, kc: ModuleType, tgt: Target, q_seed: np.ndarray, opts: IKOptions
                                   ) -> IKResult | None:
@@ -479,6 +536,9 @@ class Arm:
                 assert r is not None
                 Q[i], success[i], pos[i] = r.q, r.success, r.position_error
             todo = todo[:0]
+        if kc is not None and self.spherical_wrist is not None and R_t is not None and opts.closed_form:
+            todo = self._ik_batch_spherical_wrist_compiled(kc, P_t, R_t, Q0, todo, opts, Q, success, pos, ang,
+                                                           iters, searches)
         kernel = compiled.for_batch(int(todo.size)) if todo.size and opts.solver is Solver.LM else None
         if kernel is not None:
             self._ik_batch_compiled(kernel, P_t, R_t, Q0, todo, opts, Q, success, pos, ang, iters, searches)
@@ -538,6 +598,36 @@ class Arm:
         cands = wp.solve_position_batch(P_t[todo], wp.pitch_of(Q0[todo]))
         exists = ~np.isnan(cands[..., 0])
         return self._take_closed_form(todo, np.nan_to_num(cands), exists, P_t, None, Q0, opts, Q, success, pos, ang)
+
+    def _ik_batch_spherical_wrist_compiled(self, kc: ModuleType, P_t: np.ndarray, R_t: np.ndarray, Q0: np.ndarray,
+                                           todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray,
+                                           pos: np.ndarray, ang: np.ndarray | None, iters: np.ndarray,
+                                           searches: np.ndarray) -> np.ndarray:
+        """The spherical-wrist split for the rows ``todo`` of an ``ik_batch`` (each as :meth:`ik` does it).
+        Returns the rows left for the numerical search."""
+        sw = self.spherical_wrist
+        assert sw is not None and ang is not None
+        L, modified, B, Tt = self.chain.packed
+        restarts = self.chain.restart_seeds(opts.seed, opts.max_searches - 1)
+        n_seeds = min(WRIST_SEEDS, 1 + len(restarts))
+        nq = len(todo)
+        q_o, ok_o, err_o = np.empty((nq, self.dof)), np.zeros(nq, dtype=np.bool_), np.empty((nq, 2))
+        it_o, se_o = np.zeros(nq, dtype=np.int64), np.zeros(nq, dtype=np.int64)
+        P, R, S = (np.ascontiguousarray(a[todo]) for a in (P_t, R_t, Q0))
+        Sw = sw.packed()
+
+        def run(sl: slice) -> None:
+            kc.spherical_wrist_many(Sw, L, modified, B, Tt, self.chain.lower, self.chain.upper, P[sl], R[sl], S[sl],
+                                    restarts, n_seeds - 1, float(opts.tol_m), float(opts.tol_rad),
+                                    int(opts.max_iterations), int(opts.patience), float(opts.progress),
+                                    float(opts.error_damping), float(opts.damping), q_o[sl], ok_o[sl], err_o[sl],
+                                    it_o[sl], se_o[sl])
+
+        _run_blocks(nq, opts.threads, math.inf, run)
+        hit = todo[ok_o]
+        Q[hit], success[hit], pos[hit], ang[hit] = q_o[ok_o], True, err_o[ok_o, 0], err_o[ok_o, 1]
+        iters[todo], searches[todo] = it_o, se_o
+        return todo[~ok_o]
 
     def _ik_batch_waist_planar_compiled(self, kc: ModuleType, P_t: np.ndarray, R_t: np.ndarray | None,
                                         Q0: np.ndarray, todo: np.ndarray, opts: IKOptions, Q: np.ndarray,

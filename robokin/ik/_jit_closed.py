@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from robokin.ik._jit import fit_nearest, pose_error, state, workspace
+from robokin.ik._jit import fit_nearest, lm_step, pose_error, state, workspace
 
 
 @njit(cache=True, nogil=True)
@@ -208,6 +208,173 @@ def waist_planar_many(W, L, modified, B, Tt, lower, upper, P_t, R_t, pose, Q0, s
         got = pick(cands, count, L, modified, B, Tt, lower, upper, P_t[i], R_t[i if pose else 0], pose, Q0[i],
                    tol_m, tol_rad, True, sols, errs)
         success[i] = got > 0
+        if got:
+            Q[i] = sols[0]
+            err[i, 0], err[i, 1] = errs[0, 0], errs[0, 1]
+
+
+@njit(cache=True, nogil=True)
+def _sp1(w0, w1, w2, p0, p1, p2, q0, q1, q2):
+    """Paden–Kahan subproblem 1 (as :func:`robokin.ik.analytic.subproblem1`)."""
+    wp = w0 * p0 + w1 * p1 + w2 * p2
+    wq = w0 * q0 + w1 * q1 + w2 * q2
+    u0, u1, u2 = p0 - w0 * wp, p1 - w1 * wp, p2 - w2 * wp
+    v0, v1, v2 = q0 - w0 * wq, q1 - w1 * wq, q2 - w2 * wq
+    c0, c1, c2 = u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0
+    return math.atan2(w0 * c0 + w1 * c1 + w2 * c2, u0 * v0 + u1 * v1 + u2 * v2)
+
+
+@njit(cache=True, nogil=True)
+def _rot(w, theta, v, out):
+    """Rodrigues (as :func:`robokin.ik.analytic._rot`) into ``out``."""
+    c, s = math.cos(theta), math.sin(theta)
+    d = (w[0] * v[0] + w[1] * v[1] + w[2] * v[2]) * (1.0 - c)
+    x0, x1, x2 = w[1] * v[2] - w[2] * v[1], w[2] * v[0] - w[0] * v[2], w[0] * v[1] - w[1] * v[0]
+    out[0], out[1], out[2] = v[0] * c + x0 * s + w[0] * d, v[1] * c + x1 * s + w[1] * d, v[2] * c + x2 * s + w[2] * d
+
+
+@njit(cache=True, nogil=True)
+def wrist_branches(L, modified, B, Tt, q, R_t, out, k):
+    """:meth:`SphericalWrist.wrist` for the first three joints of ``q``: each branch appended to ``out``
+    (rows from k, all six joints); returns the new row count."""
+    n = L.shape[0]
+    ws = workspace(n)
+    T, axes, origins = ws[0], ws[1], ws[2]
+    qz = np.empty(n)
+    qz[:3] = q[:3]
+    qz[3:] = 0.0
+    state(L, modified, B, Tt, qz, axes, origins, T)
+    w4, w5, w6 = axes[3].copy(), axes[4].copy(), axes[5].copy()
+    G = np.empty((3, 3))  # R_t · R0ᵀ
+    for i in range(3):
+        for j in range(3):
+            G[i, j] = R_t[i, 0] * T[j, 0] + R_t[i, 1] * T[j, 1] + R_t[i, 2] * T[j, 2]
+    kk = 0
+    if abs(w6[1]) < abs(w6[kk]):
+        kk = 1
+    if abs(w6[2]) < abs(w6[kk]):
+        kk = 2
+    e = np.zeros(3)
+    e[kk] = 1.0
+    p2 = np.array([w6[1] * e[2] - w6[2] * e[1], w6[2] * e[0] - w6[0] * e[2], w6[0] * e[1] - w6[1] * e[0]])
+    nrm = math.sqrt(p2[0] ** 2 + p2[1] ** 2 + p2[2] ** 2)
+    p2 /= nrm
+    Gw6 = np.empty(3)
+    Gp2 = np.empty(3)
+    for i in range(3):
+        Gw6[i] = G[i, 0] * w6[0] + G[i, 1] * w6[1] + G[i, 2] * w6[2]
+        Gp2[i] = G[i, 0] * p2[0] + G[i, 1] * p2[1] + G[i, 2] * p2[2]
+    # subproblem 2: exp(w4 t4)·exp(w5 t5)·w6 = G·w6
+    c12 = w4[0] * w5[0] + w4[1] * w5[1] + w4[2] * w5[2]
+    w2p = w5[0] * w6[0] + w5[1] * w6[1] + w5[2] * w6[2]
+    w1q = w4[0] * Gw6[0] + w4[1] * Gw6[1] + w4[2] * Gw6[2]
+    den = c12 * c12 - 1.0
+    a = (c12 * w2p - w1q) / den
+    b = (c12 * w1q - w2p) / den
+    x0, x1, x2 = w4[1] * w5[2] - w4[2] * w5[1], w4[2] * w5[0] - w4[0] * w5[2], w4[0] * w5[1] - w4[1] * w5[0]
+    xx = x0 * x0 + x1 * x1 + x2 * x2
+    g2 = (w6[0] * w6[0] + w6[1] * w6[1] + w6[2] * w6[2] - a * a - b * b - 2.0 * a * b * c12) / xx
+    if g2 < -1e-12:
+        return k
+    g = math.sqrt(max(g2, 0.0))
+    tmp = np.empty(3)
+    q2 = np.empty(3)
+    for br in range(2 if g > 1e-12 else 1):
+        sign = 1.0 if br == 0 else -1.0
+        c0, c1, c2 = a * w4[0] + b * w5[0] + sign * g * x0, a * w4[1] + b * w5[1] + sign * g * x1, \
+            a * w4[2] + b * w5[2] + sign * g * x2
+        t4 = _sp1(w4[0], w4[1], w4[2], c0, c1, c2, Gw6[0], Gw6[1], Gw6[2])
+        t5 = _sp1(w5[0], w5[1], w5[2], w6[0], w6[1], w6[2], c0, c1, c2)
+        _rot(w4, -t4, Gp2, tmp)
+        _rot(w5, -t5, tmp, q2)
+        t6 = _sp1(w6[0], w6[1], w6[2], p2[0], p2[1], p2[2], q2[0], q2[1], q2[2])
+        out[k, 0], out[k, 1], out[k, 2] = q[0], q[1], q[2]
+        out[k, 3], out[k, 4], out[k, 5] = _wrap(t4), _wrap(t5), _wrap(t6)
+        k += 1
+    return k
+
+
+@njit(cache=True, nogil=True)
+def wrist_centre_search(L, modified, B, Tt, lower, upper, t_m, W_t, q, tol, max_iterations, patience, progress,
+                        k_e, w_bar, ws):
+    """:func:`robokin.ik.numeric.wrist_centre_search` in place on ``q``; returns (converged, iterations)."""
+    T, axes, origins, J, A, y, e, dq = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5], ws[6], ws[7]
+    best_E = math.inf
+    best_it = 0
+    iterations = 0
+    for it in range(max_iterations + 1):
+        state(L, modified, B, Tt, q, axes, origins, T)
+        W0 = origins[3, 0] + t_m * axes[3, 0]
+        W1 = origins[3, 1] + t_m * axes[3, 1]
+        W2 = origins[3, 2] + t_m * axes[3, 2]
+        e[0], e[1], e[2] = W_t[0] - W0, W_t[1] - W1, W_t[2] - W2
+        E = 0.5 * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+        if math.sqrt(2.0 * E) < tol:
+            return True, iterations
+        if best_E * progress > E:
+            best_E, best_it = E, it
+        elif it - best_it >= patience or it == max_iterations:
+            break
+        iterations += 1
+        for j in range(3):
+            z0, z1, z2 = axes[j, 0], axes[j, 1], axes[j, 2]
+            if L[j, 0] > 0.5:
+                d0, d1, d2 = W0 - origins[j, 0], W1 - origins[j, 1], W2 - origins[j, 2]
+                J[0, j], J[1, j], J[2, j] = z1 * d2 - z2 * d1, z2 * d0 - z0 * d2, z0 * d1 - z1 * d0
+            else:
+                J[0, j], J[1, j], J[2, j] = z0, z1, z2
+        if not lm_step(J, e, k_e * E + w_bar, 3, 3, A, y, dq):  # the first three columns only
+            break
+        for j in range(3):
+            q[j] = min(max(q[j] + dq[j], lower[j]), upper[j])
+    return False, iterations
+
+
+@njit(cache=True, nogil=True)
+def spherical_wrist(S, L, modified, B, Tt, lower, upper, p_t, R_t, q0, restarts, n_restarts, tol_m, tol_rad,
+                    max_iterations, patience, progress, k_e, w_bar, sols, errs):
+    """:meth:`robokin.arm.Arm._ik_spherical_wrist` (``S`` = [t_m, w_tool]): seeds ``q0`` then the first
+    ``n_restarts`` restarts; the valid branches of the first seed that has any go to ``sols`` / ``errs``
+    (nearest ``q0`` first). Returns (branches, iterations, searches)."""
+    n = L.shape[0]
+    W_t = np.empty(3)
+    for i in range(3):
+        W_t[i] = p_t[i] + R_t[i, 0] * S[1] + R_t[i, 1] * S[2] + R_t[i, 2] * S[3]
+    ws = workspace(n)
+    q = np.empty(n)
+    cands = np.empty((2, n))
+    iterations = 0
+    for s_i in range(n_restarts + 1):
+        for j in range(n):
+            v = q0[j] if s_i == 0 else restarts[s_i - 1, j]
+            q[j] = min(max(v, lower[j]), upper[j])
+        ok, it = wrist_centre_search(L, modified, B, Tt, lower, upper, S[0], W_t, q, tol_m * 0.5, max_iterations,
+                                     patience, progress, k_e, w_bar, ws)
+        iterations += it
+        if not ok:
+            continue
+        count = wrist_branches(L, modified, B, Tt, q, R_t, cands, 0)
+        got = pick(cands, count, L, modified, B, Tt, lower, upper, p_t, R_t, True, q0, tol_m, tol_rad, False,
+                   sols, errs)
+        if got:
+            return got, iterations, s_i + 1
+    return 0, iterations, n_restarts + 1
+
+
+@njit(cache=True, nogil=True)
+def spherical_wrist_many(S, L, modified, B, Tt, lower, upper, P_t, R_t, Q0, restarts, n_restarts, tol_m, tol_rad,
+                         max_iterations, patience, progress, k_e, w_bar, Q, success, err, iters, searches):
+    """:func:`spherical_wrist` for every row, as one :meth:`Arm.ik` call each; rows with no valid branch
+    keep ``success`` False (with their iterations and searches counted)."""
+    n = L.shape[0]
+    sols = np.empty((2, n))
+    errs = np.empty((2, 2))
+    for i in range(P_t.shape[0]):
+        got, it, se = spherical_wrist(S, L, modified, B, Tt, lower, upper, P_t[i], R_t[i], Q0[i], restarts,
+                                      n_restarts, tol_m, tol_rad, max_iterations, patience, progress, k_e, w_bar,
+                                      sols, errs)
+        success[i] = got > 0
+        iters[i], searches[i] = it, se
         if got:
             Q[i] = sols[0]
             err[i, 0], err[i, 1] = errs[0, 0], errs[0, 1]

@@ -369,3 +369,120 @@ def _wrap(angle_rad: float) -> float:
     if a <= 0:
         a += 2 * math.pi
     return a - math.pi
+
+
+def _rot(w: tuple, theta: float, v: tuple) -> tuple[float, float, float]:
+    """Rodrigues: ``v`` rotated by ``theta`` about the unit axis ``w`` (floats)."""
+    c, s = math.cos(theta), math.sin(theta)
+    d = (w[0] * v[0] + w[1] * v[1] + w[2] * v[2]) * (1.0 - c)
+    x = (w[1] * v[2] - w[2] * v[1], w[2] * v[0] - w[0] * v[2], w[0] * v[1] - w[1] * v[0])
+    return (v[0] * c + x[0] * s + w[0] * d, v[1] * c + x[1] * s + w[1] * d, v[2] * c + x[2] * s + w[2] * d)
+
+
+def subproblem1(w: tuple, p: tuple, q: tuple) -> float:
+    """Paden–Kahan subproblem 1: the angle about the unit axis ``w`` (through the origin) taking ``p`` to ``q``."""
+    wp = w[0] * p[0] + w[1] * p[1] + w[2] * p[2]
+    wq = w[0] * q[0] + w[1] * q[1] + w[2] * q[2]
+    u = (p[0] - w[0] * wp, p[1] - w[1] * wp, p[2] - w[2] * wp)
+    v = (q[0] - w[0] * wq, q[1] - w[1] * wq, q[2] - w[2] * wq)
+    cx = (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+    return math.atan2(w[0] * cx[0] + w[1] * cx[1] + w[2] * cx[2], u[0] * v[0] + u[1] * v[1] + u[2] * v[2])
+
+
+def subproblem2(w1: tuple, w2: tuple, p: tuple, q: tuple) -> list[tuple[float, float]]:
+    """Paden–Kahan subproblem 2: every (θ1, θ2) with ``exp(w1 θ1)·exp(w2 θ2)·p = q`` for unit axes through the
+    origin that are not parallel (0, 1 or 2 solutions)."""
+    c12 = w1[0] * w2[0] + w1[1] * w2[1] + w1[2] * w2[2]
+    w2p = w2[0] * p[0] + w2[1] * p[1] + w2[2] * p[2]
+    w1q = w1[0] * q[0] + w1[1] * q[1] + w1[2] * q[2]
+    den = c12 * c12 - 1.0
+    a = (c12 * w2p - w1q) / den
+    b = (c12 * w1q - w2p) / den
+    x = (w1[1] * w2[2] - w1[2] * w2[1], w1[2] * w2[0] - w1[0] * w2[2], w1[0] * w2[1] - w1[1] * w2[0])
+    xx = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
+    g2 = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2] - a * a - b * b - 2.0 * a * b * c12) / xx
+    if g2 < -1e-12:
+        return []
+    g = math.sqrt(max(g2, 0.0))
+    out = []
+    for sign in ((1.0, -1.0) if g > 1e-12 else (1.0,)):
+        c = tuple(a * w1[i] + b * w2[i] + sign * g * x[i] for i in range(3))
+        out.append((subproblem1(w1, c, q), subproblem1(w2, p, c)))
+    return out
+
+
+@dataclass(frozen=True)
+class SphericalWrist:
+    """Six joints whose last three are revolute with axes through one point, the wrist centre (Puma 560,
+    most industrial arms; found from the DH table by sampling, never from names).
+
+    Pieper's split: the wrist centre ``W = p_target + R_target·w_tool`` depends only on the first three
+    joints, which are solved for it by LM on a 3×3 system (any geometry, prismatic joints too); the wrist
+    then follows in closed form — Paden–Kahan subproblem 2 for joints 4 and 5 (the tool's last axis onto
+    its target direction; up to two branches), subproblem 1 for joint 6. ``t_m``: W's signed distance
+    along joint 4's axis from joint 4's origin; ``w_tool``: W in the tool frame (m).
+    """
+
+    t_m: float
+    w_tool: tuple[float, float, float]
+
+    @staticmethod
+    def detect(chain: Chain, samples: int = 3) -> SphericalWrist | None:
+        """The split for ``chain`` when its last three axes meet in one point for every joint vector."""
+        if chain.n != 6 or not bool(np.all(chain.revolute[3:])):
+            return None
+        rng = np.random.default_rng(12345)
+        scale = 1.0 + float(np.sum(np.abs(chain.a)) + np.sum(np.abs(chain.d0)))
+        found = []
+        for _ in range(samples):
+            q = chain.lower + rng.random(6) * (chain.upper - chain.lower)
+            st = chain.scalar_state(q.tolist())
+            z = [np.array(st.axes[i]) for i in (3, 4, 5)]
+            o = [np.array(st.origins[i]) for i in (3, 4, 5)]
+            if min(np.linalg.norm(np.cross(z[0], z[1])), np.linalg.norm(np.cross(z[1], z[2]))) < 1e-6:
+                return None
+            # the point of axis 4 nearest axis 5: solve o3 + t z3 ≈ o4 + s z4 in least squares
+            A = np.stack([z[0], -z[1]], axis=1)
+            (t, _s), *_ = np.linalg.lstsq(A, o[1] - o[0], rcond=None)
+            W = o[0] + t * z[0]
+            for zi, oi in zip(z[1:], o[1:]):
+                r = W - oi
+                if np.linalg.norm(r - (r @ zi) * zi) > 1e-9 * scale:
+                    return None
+            R = np.array([st.x, st.y, st.z]).T
+            found.append((float(t), R.T @ (W - np.array(st.p))))
+        t0, w0 = found[0]
+        if any(abs(t - t0) > 1e-9 * scale or np.linalg.norm(w - w0) > 1e-9 * scale for t, w in found[1:]):
+            return None
+        return SphericalWrist(t0, (float(w0[0]), float(w0[1]), float(w0[2])))
+
+    def packed(self) -> np.ndarray:
+        """``[t_m, w_tool]`` for the compiled kernel."""
+        return np.array([self.t_m, *self.w_tool])
+
+    def wrist(self, chain: Chain, q123: list[float], R_t: np.ndarray) -> list[list[float]]:
+        """Every wrist solution (q4, q5, q6) putting the tool's rotation at ``R_t`` with the first three
+        joints at ``q123`` (0–2 vectors, not yet fitted into the limits)."""
+        st = chain.scalar_state([*q123, 0.0, 0.0, 0.0])
+        w4, w5, w6 = st.axes[3], st.axes[4], st.axes[5]
+        R0 = np.array([st.x, st.y, st.z]).T
+        G = (R_t @ R0.T).tolist()
+        k = min(range(3), key=lambda i: abs(w6[i]))  # a unit vector least along w6 → p2 ⟂ w6
+        e = [0.0, 0.0, 0.0]
+        e[k] = 1.0
+        p2 = (w6[1] * e[2] - w6[2] * e[1], w6[2] * e[0] - w6[0] * e[2], w6[0] * e[1] - w6[1] * e[0])
+        nrm = math.sqrt(p2[0] ** 2 + p2[1] ** 2 + p2[2] ** 2)
+        p2 = (p2[0] / nrm, p2[1] / nrm, p2[2] / nrm)
+        Gw6 = tuple(G[i][0] * w6[0] + G[i][1] * w6[1] + G[i][2] * w6[2] for i in range(3))
+        Gp2 = tuple(G[i][0] * p2[0] + G[i][1] * p2[1] + G[i][2] * p2[2] for i in range(3))
+        out = []
+        for t4, t5 in subproblem2(w4, w5, w6, Gw6):
+            q2 = _rot(w5, -t5, _rot(w4, -t4, Gp2))
+            out.append([_wrap(t4), _wrap(t5), _wrap(subproblem1(w6, p2, q2))])
+        return out
+
+    def centre(self, chain: Chain, q: list[float]) -> tuple[tuple[float, float, float], object]:
+        """The wrist centre (world, m) at ``q`` and the FK state it came from."""
+        st = chain.scalar_state(q)
+        o, z, t = st.origins[3], st.axes[3], self.t_m
+        return (o[0] + t * z[0], o[1] + t * z[1], o[2] + t * z[2]), st

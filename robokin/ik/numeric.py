@@ -244,3 +244,50 @@ def search_compiled(kernel, chain: Chain, target: Target, q0: np.ndarray, opts: 
 
 
 _NO_ROTATION = np.eye(3)
+
+
+WRIST_SEEDS = 8
+"""Seeds (``q0``, then the first restarts) the spherical-wrist split tries before the full numerical search."""
+WRIST_TOL = 0.5
+"""The wrist centre is solved to this fraction of ``tol_m`` (the closed-form wrist adds only rounding)."""
+
+
+def wrist_centre_search(chain: Chain, t_m: float, W_t: tuple[float, float, float], q: list[float],
+                        opts: IKOptions) -> tuple[list[float], bool, int]:
+    """LM on the first three joints only, putting the wrist centre (joint 4's origin + ``t_m`` along its
+    axis) at ``W_t``; the last three joints stay as they are. The stall rule of :func:`search`.
+    Returns (q, converged, iterations)."""
+    lower, upper = chain.lower.tolist(), chain.upper.tolist()
+    rev = chain._rev_list
+    tol = opts.tol_m * WRIST_TOL
+    best_E, best_it = math.inf, 0
+    iterations = 0
+    for it in range(opts.max_iterations + 1):
+        st = chain.scalar_state(q)
+        o3, z3 = st.origins[3], st.axes[3]
+        W = (o3[0] + t_m * z3[0], o3[1] + t_m * z3[1], o3[2] + t_m * z3[2])
+        e = [W_t[0] - W[0], W_t[1] - W[1], W_t[2] - W[2]]
+        E = 0.5 * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+        if math.sqrt(2.0 * E) < tol:
+            return q, True, iterations
+        if best_E * opts.progress > E:
+            best_E, best_it = E, it
+        elif it - best_it >= opts.patience or it == opts.max_iterations:
+            break
+        iterations += 1
+        rows: list[list[float]] = [[], [], []]
+        for j in range(3):
+            (z0, z1, z2), (p0, p1, p2) = st.axes[j], st.origins[j]
+            if rev[j]:
+                d0, d1, d2 = W[0] - p0, W[1] - p1, W[2] - p2
+                col = (z1 * d2 - z2 * d1, z2 * d0 - z0 * d2, z0 * d1 - z1 * d0)
+            else:
+                col = (z0, z1, z2)
+            rows[0].append(col[0])
+            rows[1].append(col[1])
+            rows[2].append(col[2])
+        dq = lm_step(rows, e, opts.error_damping * E + opts.damping)
+        if dq is None:
+            break
+        q = [min(max(q[j] + dq[j], lower[j]), upper[j]) if j < 3 else q[j] for j in range(len(q))]
+    return q, False, iterations
