@@ -13,7 +13,6 @@ import math
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 from types import ModuleType
@@ -171,7 +170,7 @@ class Arm:
 
         ``q`` of shape (n,) gives (4, 4); (B, n) gives (B, 4, 4).
         """
-        kernel = compiled.for_solve()
+        kernel = compiled.loaded()  # FK never loads the kernel (a one-shot `robokin fk` must not pay for it)
         if kernel is not None:
             T = self._fk_compiled(kernel, q)
             if T is not None:
@@ -699,6 +698,8 @@ def _run_blocks(rows: int, threads: int, deadline: float, run: Callable[[slice],
     if n_threads <= 1:
         work(starts)
         return
+    from concurrent.futures import ThreadPoolExecutor  # here: importing it costs CLI start-up (logging, queue)
+
     with ThreadPoolExecutor(n_threads) as pool:
         list(pool.map(work, [starts[i::n_threads] for i in range(n_threads)]))
 

@@ -196,7 +196,7 @@ def _python(code: str, **env: str) -> str:
 
 def test_import_and_one_solve_do_not_load_numba():
     code = ("import sys, robokin; a = robokin.load_arm('configs/ur5.yaml'); r = a.ik([0.3, 0.2, 0.1]); "
-            "print(r.success, 'numba' in sys.modules)")
+            "a.fk(r.q); r = a.ik(a.fk(r.q)); a.frames(r.q); print(r.success, 'numba' in sys.modules)")
     assert _python(code) == "True False"
 
 

@@ -37,7 +37,7 @@ import robokin  # noqa: E402
 from robokin.ik import compiled  # noqa: E402
 from robokin.spec import Convention  # noqa: E402
 
-ARMS = ["ur5", "puma560", "panda", "openmanipulator_x"]
+ARMS = ["ur5", "puma560", "panda", "openmanipulator_x", "widowx_250_6dof", "scara_cobra600", "lecture_planar_3link"]
 POS_TOL_M = 1e-4
 ROT_TOL_RAD = 1e-3
 # rtb's tol bounds its squared residual E = ½eᵀe; its default 1e-6 accepts ~1 mm errors. 1e-9 meets 0.1 mm.
@@ -243,7 +243,7 @@ def bench_fk(names: list[str]) -> str:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=1000, help="targets per arm and task (default 1000)")
-    ap.add_argument("--arms", nargs="+", default=ARMS, choices=[*ARMS, "widowx_250_6dof", "scara_cobra600"])
+    ap.add_argument("--arms", nargs="+", default=ARMS, choices=ARMS, help="default: every shipped config")
     ap.add_argument("--seed", type=int, default=2026, help="seed of the random joint vectors (default 2026)")
     ap.add_argument("--no-rtb", action="store_true", help="skip roboticstoolbox even when installed")
     ap.add_argument("--python", action="store_true", help="time the pure-Python path (no compiled kernel)")

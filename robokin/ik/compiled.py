@@ -6,8 +6,10 @@ seconds to compile. So nothing loads it at ``import robokin``; a process gets it
 
 * at once with ``ROBOKIN_COMPILED=1`` in the environment, or after :func:`load`;
 * by itself (``ROBOKIN_COMPILED`` unset or ``auto``) once the process has spent :data:`AUTO_AFTER_S` of
-  wall time in pure-Python IK, or at the first ``ik_batch`` of :data:`AUTO_BATCH_ROWS` targets or more —
-  a one-shot CLI call never pays the load, a program that solves many targets soon stops paying Python;
+  wall time in pure-Python IK (about what loading costs: the ski-rental rule, never more than twice the
+  best choice made in hindsight; the first solve, which imports scipy's LAPACK, is not counted), or at the
+  first ``ik_batch`` of :data:`AUTO_BATCH_ROWS` targets or more — a one-shot CLI call or a short planned
+  line never pays the load, a program that solves thousands of targets soon stops paying Python;
 * never with ``ROBOKIN_COMPILED=0``, or where numba is not installed (``pip install robokin[fast]``).
 """
 
@@ -17,12 +19,12 @@ import os
 import time
 from types import ModuleType
 
-AUTO_AFTER_S = 0.05
+AUTO_AFTER_S = 0.5
 """Seconds of pure-Python IK after which a process in ``auto`` mode loads the compiled kernel."""
 AUTO_BATCH_ROWS = 64
 """An ``ik_batch`` of at least this many targets loads the compiled kernel in ``auto`` mode."""
 
-_state: dict[str, object] = {"kernel": None, "failed": None, "spent_s": 0.0, "mode": None}
+_state: dict[str, object] = {"kernel": None, "failed": None, "spent_s": 0.0, "mode": None, "solves": 0}
 _MODES = ("0", "1", "auto")
 
 
@@ -99,5 +101,8 @@ def for_batch(rows: int) -> ModuleType | None:
 
 
 def note_python_time(t0: float) -> None:
-    """Count the wall time since ``t0`` (``time.perf_counter()``) as pure-Python IK work."""
-    _state["spent_s"] += time.perf_counter() - t0  # type: ignore[operator]
+    """Count the wall time since ``t0`` (``time.perf_counter()``) as pure-Python IK work (but not the
+    process's first solve, which carries one-off imports)."""
+    _state["solves"] += 1  # type: ignore[operator]
+    if _state["solves"] > 1:  # type: ignore[operator]
+        _state["spent_s"] += time.perf_counter() - t0  # type: ignore[operator]
