@@ -11,12 +11,17 @@ seconds to compile. So nothing loads it at ``import robokin``; a process gets it
   first ``ik_batch`` of :data:`AUTO_BATCH_ROWS` targets or more — a one-shot CLI call or a short planned
   line never pays the load, a program that solves thousands of targets soon stops paying Python;
 * never with ``ROBOKIN_COMPILED=0``, or where numba is not installed (``pip install robokin[fast]``).
+
+``auto`` never compiles: it loads only code already in numba's cache (:func:`cached`), so a program is
+never stalled by a first compilation it did not ask for. ``python -m robokin.ik.compiled`` compiles and
+caches the kernel (once per machine and robokin version); so does the first explicit use.
 """
 
 from __future__ import annotations
 
 import os
 import time
+from pathlib import Path
 from types import ModuleType
 
 AUTO_AFTER_S = 0.5
@@ -82,20 +87,31 @@ def loaded() -> ModuleType | None:
     return None if _state["mode"] == "0" else _state["kernel"]  # type: ignore[return-value]
 
 
+def cached() -> bool:
+    """True when this machine holds the kernel's compiled code (numba's on-disk cache), so loading it costs
+    a fraction of a second rather than a compilation (~30 s to minutes on a small shared machine)."""
+    if _state.get("cached") is None:
+        dirs = [Path(__file__).parent / "__pycache__"]
+        if os.environ.get("NUMBA_CACHE_DIR"):
+            dirs.append(Path(os.environ["NUMBA_CACHE_DIR"]))
+        _state["cached"] = any(any(d.rglob("_jit.solve_one-*.nbi")) for d in dirs if d.is_dir())
+    return bool(_state["cached"])
+
+
 def for_solve() -> ModuleType | None:
     """The kernel for one IK or FK call, loading it when the policy says so (None: plain Python)."""
     kernel = _state["kernel"]
     if kernel is not None:
         return None if _state["mode"] == "0" else kernel  # type: ignore[return-value]
     m = mode()
-    if m == "1" or (m == "auto" and _state["spent_s"] >= AUTO_AFTER_S):  # type: ignore[operator]
+    if m == "1" or (m == "auto" and _state["spent_s"] >= AUTO_AFTER_S and cached()):  # type: ignore[operator]
         return load()
     return None
 
 
 def for_batch(rows: int) -> ModuleType | None:
     """The kernel for an ``ik_batch`` of ``rows`` targets, loading it when the policy says so."""
-    if _state["kernel"] is None and rows >= AUTO_BATCH_ROWS and mode() == "auto":
+    if _state["kernel"] is None and rows >= AUTO_BATCH_ROWS and mode() == "auto" and cached():
         return load()
     return for_solve()
 
@@ -106,3 +122,43 @@ def note_python_time(t0: float) -> None:
     _state["solves"] += 1  # type: ignore[operator]
     if _state["solves"] > 1:  # type: ignore[operator]
         _state["spent_s"] += time.perf_counter() - t0  # type: ignore[operator]
+
+
+def warm() -> float:
+    """Compile (or load) every kernel entry IK and FK use, on the shipped kinds of chains; seconds taken."""
+    import numpy as np
+
+    import robokin
+    from robokin.spec import ArmSpec, Convention, JointSpec, JointType
+
+    t0 = time.perf_counter()
+    if load() is None:
+        raise SystemExit(f"robokin: the compiled kernel is unavailable: {why_not()}")
+    before = mode()
+    set_mode("1")
+    try:
+        half_pi = 1.5707963267948966
+        arms = {  # a spherical-wrist 6R (Puma-like) and a waist + planar 4R: every kernel entry between them
+            "6R": [(0.0, half_pi, 0.3), (0.4, 0.0, 0.0), (0.0, half_pi, 0.0), (0.0, -half_pi, 0.4),
+                   (0.0, half_pi, 0.0), (0.0, 0.0, 0.1)],
+            "4R": [(0.0, -half_pi, 0.08), (0.13, 0.0, 0.0), (0.12, 0.0, 0.0), (0.13, 0.0, 0.0)],
+        }
+        for name, rows in arms.items():
+            joints = tuple(JointSpec(name=f"j{i}", type=JointType.REVOLUTE, a_m=a, alpha_rad=al, d_m=d,
+                                     theta_rad=0.0, limits=(-3.0, 3.0)) for i, (a, al, d) in enumerate(rows))
+            arm = robokin.Arm(ArmSpec(name=name, convention=Convention.STANDARD, joints=joints))
+            T = arm.fk(arm.ik_seed + 0.2)
+            arm.fk(np.stack([arm.ik_seed] * 2))
+            for target in (T, T[:3, 3]):
+                arm.ik(target)
+                arm.ik(target, all_solutions=True, max_searches=2)
+                arm.ik_batch(np.stack([target] * 2), threads=1)
+    finally:
+        set_mode(before)
+    return time.perf_counter() - t0
+
+
+if __name__ == "__main__":  # run the package's own instance of this module (runpy made a second one)
+    from robokin.ik import compiled as _module
+
+    print(f"robokin: compiled kernel ready ({_module.warm():.1f} s)")
