@@ -4,6 +4,7 @@
     python3 tools/dev.py bench-ik                 # 1000 targets per arm and task (a few minutes)
     python3 tools/dev.py bench-ik --n 100 --arms ur5 panda
     python3 tools/dev.py bench-ik --python        # the pure-Python path (ROBOKIN_COMPILED=0)
+    python3 tools/dev.py bench-ik --startup 20 --against ../main   # import / CLI start-up, two checkouts
 
 For each arm, N targets come from FK of joint vectors drawn uniformly inside the limits (fixed seed, so
 every run solves the same targets). Each target is solved from the default seed (``Arm.ik_seed``; rtb gets the same
@@ -240,6 +241,42 @@ def bench_fk(names: list[str]) -> str:
     return "\n".join(lines)
 
 
+def bench_startup(runs: int, against: str | None) -> str:
+    """Wall time of ``import robokin`` and of CLI commands in fresh processes (median / min of ``runs``),
+    for this checkout and, with ``against``, another one (interleaved, so load changes hit both alike)."""
+    import statistics
+    import subprocess
+    import tempfile
+
+    cfg = ROOT / "configs"
+    cmds = {
+        "python -c 'import robokin'": ["-c", "import robokin"],
+        "python -m robokin --help": ["-m", "robokin", "--help"],
+        "python -m robokin ik ur5.yaml 300 200 100 --rpy 180 0 0": [
+            "-m", "robokin", "ik", str(cfg / "ur5.yaml"), "300", "200", "100", "--rpy", "180", "0", "0"],
+        "python -m robokin ik openmanipulator_x.yaml 200 0 100": [
+            "-m", "robokin", "ik", str(cfg / "openmanipulator_x.yaml"), "200", "0", "100"],
+    }
+    trees = {"this checkout": str(ROOT)} | ({f"{against}": against} if against else {})
+    times: dict[tuple[str, str], list[float]] = {(c, t): [] for c in cmds for t in trees}
+    env = {k: v for k, v in os.environ.items() if k != "ROBOKIN_COMPILED"}
+    with tempfile.TemporaryDirectory() as neutral:  # not a checkout: the tree comes from PYTHONPATH only
+        for _ in range(runs):
+            for c, argv in cmds.items():
+                for t, root in trees.items():
+                    t0 = time.perf_counter()
+                    subprocess.run([sys.executable, *argv], cwd=neutral, env=env | {"PYTHONPATH": root},
+                                   capture_output=True, check=False)
+                    times[(c, t)].append(time.perf_counter() - t0)
+    lines = [f"load average {os.getloadavg()[0]:.2f}; {runs} runs each, interleaved",
+             "| command | " + " | ".join(f"{t}: median / min ms" for t in trees) + " |",
+             "|---|" + "---|" * len(trees)]
+    for c in cmds:
+        cells = [f"{statistics.median(times[(c, t)]) * 1e3:.0f} / {min(times[(c, t)]) * 1e3:.0f}" for t in trees]
+        lines.append(f"| `{c}` | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=1000, help="targets per arm and task (default 1000)")
@@ -249,7 +286,12 @@ def main() -> int:
     ap.add_argument("--python", action="store_true", help="time the pure-Python path (no compiled kernel)")
     ap.add_argument("--no-fk", action="store_true", help="skip the FK table")
     ap.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    ap.add_argument("--startup", type=int, metavar="RUNS", help="only time import and CLI start-up, RUNS times")
+    ap.add_argument("--against", metavar="CHECKOUT", help="with --startup: another checkout to compare")
     args = ap.parse_args()
+    if args.startup:
+        print(bench_startup(args.startup, args.against))
+        return 0
     compiled.set_mode("0" if args.python else "1")
     t0 = time.perf_counter()
     compiled.load()
