@@ -10,9 +10,7 @@
 from __future__ import annotations
 
 import math
-import os
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from types import ModuleType
@@ -25,16 +23,12 @@ from robokin.errors import JointValueError, TargetError
 from robokin.ik import compiled
 from robokin.ik.analytic import ClosedForm, Planar2R, SphericalWrist, WaistPlanar, fit_to_limits_batch
 from robokin.ik.batch import solve_batch
-from robokin.ik.numeric import NEAR, WRIST_SEEDS, search, search_compiled, wrist_centre_search
+from robokin.ik.numeric import WRIST_SEEDS, search, search_compiled, wrist_centre_search
 from robokin.ik.result import IKOptions, IKResult, Solver, Target
 from robokin.spec import ArmSpec
 
 _DEFAULT_OPTIONS = IKOptions()
-_EYE3 = np.eye(3)
-FIRST_RESTARTS = 3
-"""Restarts the compiled kernel tries in the same call as the seed's search (then the time limit is checked)."""
-BATCH_BLOCK = 256
-"""Rows of an ``ik_batch`` per compiled call (the time limit is checked between calls)."""
+_F64 = np.dtype(np.float64)
 
 
 def _fit_to_limits(q: list[float], revolute: list[bool], lower: list[float], upper: list[float],
@@ -87,6 +81,7 @@ class Arm:
         self._kparams_for: IKOptions | None = None
         self._kparams: tuple = ()
         self._wp_packed: np.ndarray | None = None
+        self._shape_q = (self.dof,)
 
     # ------------------------------------------------------------------ description
     @property
@@ -172,28 +167,16 @@ class Arm:
         """
         kernel = compiled.loaded()  # FK never loads the kernel (a one-shot `robokin fk` must not pay for it)
         if kernel is not None:
-            T = self._fk_compiled(kernel, q)
+            if type(q) is np.ndarray and q.shape == self._shape_q and q.dtype == _F64 and q.flags.c_contiguous:
+                T = kernel.fk(*self.chain.packed, q)  # the common case, inline: ~0.3 µs of wrapper less
+                if T[3, 3] == 1.0:
+                    return T
+            T = _fast().fk(self, kernel, q)
             if T is not None:
                 return T
         arr = self.check_q(q)
         T, _, _, _ = self.chain.batch_state(np.atleast_2d(arr))
         return T[0] if arr.ndim == 1 else T
-
-    def _fk_compiled(self, kernel: ModuleType, q: np.ndarray | list[float]) -> np.ndarray | None:
-        """:meth:`fk` on the compiled kernel for well-formed input; None sends anything else (wrong shape,
-        not finite, not numbers) to the checked path, which raises."""
-        if type(q) is not np.ndarray or q.dtype != np.float64 or not q.flags.c_contiguous:
-            try:
-                q = np.ascontiguousarray(q, dtype=float)
-            except (TypeError, ValueError):
-                return None
-        L, modified, B, Tt = self.chain.packed
-        if q.shape == (self.dof,):
-            T = kernel.fk(L, modified, B, Tt, q)
-            return T if T[3, 3] == 1.0 else None
-        if q.ndim == 2 and q.shape[1] == self.dof and np.isfinite(q).all():
-            return kernel.fk_many(L, modified, B, Tt, q)
-        return None
 
     def frames(self, q: np.ndarray | list[float]) -> np.ndarray:
         """Every frame of the chain in the world: base, the n DH link frames, tool → (n+2, 4, 4).
@@ -258,7 +241,7 @@ class Arm:
             return closed
         kernel = compiled.for_solve() if opts.solver is Solver.LM else None
         if kernel is not None and not all_solutions:
-            return self._ik_compiled(kernel, tgt, q_seed, opts)
+            return _fast().ik(self, kernel, tgt, q_seed, opts)
         if kernel is not None:
             out = search_compiled(kernel, self.chain, tgt, q_seed, opts, want_all=all_solutions)
         else:
@@ -279,49 +262,6 @@ class Arm:
                         orientation_error=None if tgt.position_only else ang,
                         iterations=out.iterations, reason=reason, searches=out.searches,
                         method=opts.solver.value, solutions=tuple(sols))
-
-    def _ik_compiled(self, kernel: ModuleType, tgt: Target, q_seed: np.ndarray, opts: IKOptions) -> IKResult:
-        """:meth:`ik`'s numerical search on the compiled kernel, in one call for the usual case (the seed's
-        search and the first :data:`FIRST_RESTARTS` restarts); further restarts in blocks, with the time
-        limit checked between them. The same seeds and answers as :func:`robokin.ik.numeric.search`."""
-        t_start = time.perf_counter()
-        if opts is not self._kparams_for:
-            self._kparams = (float(opts.tol_m), float(opts.tol_rad), int(opts.max_iterations), int(opts.patience),
-                             float(opts.progress), float(opts.error_damping), float(opts.damping), NEAR)
-            self._kparams_for = opts
-        params = self._kparams
-        L, modified, B, Tt = self.chain.packed
-        lower, upper = self.chain.lower, self.chain.upper
-        restarts = self.chain.restart_seeds(opts.seed, opts.max_searches - 1)
-        pose = tgt.rotation is not None
-        R_t = tgt.rotation if pose else _EYE3
-        first = min(FIRST_RESTARTS, len(restarts))
-        q, ok, pos, ang, iterations, searches, best = kernel.solve_one(
-            L, modified, B, Tt, lower, upper, tgt.position_m, R_t, pose, q_seed, restarts, first, *params)
-        reason = "converged"
-        if not ok:
-            done, block = first, 2 * FIRST_RESTARTS
-            sol_q, sol_err = np.empty((1, self.dof)), np.empty((1, 2))
-            reason = ""
-            while done < len(restarts):
-                if time.perf_counter() - t_start > opts.timeout_s:
-                    reason = f"no solution within the time limit ({opts.timeout_s:g} s, {searches} searches)"
-                    break
-                chunk = restarts[done:done + block]
-                k, it, se = kernel.search(L, modified, B, Tt, lower, upper, tgt.position_m, R_t, pose, chunk,
-                                          len(chunk), *params, False, sol_q, sol_err, best)
-                iterations, searches, done, block = iterations + it, searches + se, done + len(chunk), 2 * block
-                if k:
-                    kernel.fit_nearest(sol_q[0], L, lower, upper, q_seed, q)
-                    ok, pos, ang, reason = True, sol_err[0, 0], sol_err[0, 1], "converged"
-                    break
-            if not ok:
-                q, pos, ang = best[:self.dof].copy(), best[self.dof], best[self.dof + 1]
-                reason = reason or (f"no solution in {searches} searches of up to {opts.max_iterations} "
-                                    "iterations inside the joint limits")
-        return IKResult(q=q, success=ok, position_error=float(pos), orientation_error=float(ang) if pose else None,
-                        iterations=int(iterations), reason=reason, searches=int(searches), method="lm",
-                        solutions=(q,) if ok else ())
 
     def _errors(self, q: np.ndarray, tgt: Target) -> tuple[float, float | None]:
         """Position error (m) and, for a pose, rotation angle (rad) of the tool at ``q``."""
@@ -381,7 +321,7 @@ class Arm:
         if self.waist_planar is not None and not (all_solutions and tgt.position_only):
             kc = compiled.closed_forms() if compiled.for_solve() is not None else None
             if kc is not None:
-                return self._ik_waist_planar_compiled(kc, tgt, q_seed, opts)
+                return _fast().waist_planar(self, kc, tgt, q_seed, opts)
         if self.planar2r is not None and tgt.position_only:
             cf, final, pick_one = self.planar2r.solve(tgt.position_m), True, False
         elif self.waist_planar is not None and not tgt.position_only:
@@ -423,7 +363,7 @@ class Arm:
         restarts = self.chain.restart_seeds(opts.seed, opts.max_searches - 1)
         n_seeds = min(WRIST_SEEDS, 1 + len(restarts))
         if kc is not None:
-            return self._ik_spherical_wrist_compiled(kc, tgt, q_seed, opts, restarts, n_seeds)
+            return _fast().spherical_wrist(self, kc, tgt, q_seed, opts, restarts, n_seeds)
         R_t = tgt.rotation
         W_t = tuple((tgt.position_m + R_t @ np.array(sw.w_tool)).tolist())
         iterations = 0
@@ -446,50 +386,6 @@ class Arm:
                                 iterations=iterations, reason="closed-form wrist on the solved wrist centre",
                                 searches=k + 1, method="spherical wrist", solutions=tuple(sols))
         return None
-
-    def _ik_spherical_wrist_compiled(self, kc: ModuleType, tgt: Target, q_seed: np.ndarray, opts: IKOptions,
-                                     restarts: np.ndarray, n_seeds: int) -> IKResult | None:
-        """:meth:`_ik_spherical_wrist` on the compiled kernel (the same seeds, steps, branches and pick)."""
-        sw = self.spherical_wrist
-        assert sw is not None
-        L, modified, B, Tt = self.chain.packed
-        sols, errs = np.empty((2, self.dof)), np.empty((2, 2))
-        got, iterations, searches = kc.spherical_wrist(
-            sw.packed(), L, modified, B, Tt, self.chain.lower, self.chain.upper, tgt.position_m, tgt.rotation,
-            q_seed, restarts, n_seeds - 1, float(opts.tol_m), float(opts.tol_rad), int(opts.max_iterations),
-            int(opts.patience), float(opts.progress), float(opts.error_damping), float(opts.damping), sols, errs)
-        if not got:
-            return None
-        return IKResult(q=sols[0].copy(), success=True, position_error=float(errs[0, 0]),
-                        orientation_error=float(errs[0, 1]), iterations=int(iterations),
-                        reason="closed-form wrist on the solved wrist centre", searches=int(searches),
-                        method="spherical wrist", solutions=tuple(sols[i].copy() for i in range(got)))
-
-    def _ik_waist_planar_compiled(self, kc: ModuleType, tgt: Target, q_seed: np.ndarray, opts: IKOptions
-                                  ) -> IKResult | None:
-        """:meth:`_ik_closed_form` for a waist + planar arm on the compiled kernel: the same candidates,
-        fitting, order and FK check (tests/test_ik_compiled.py compares them); None to go on numerically."""
-        assert self.waist_planar is not None
-        if self._wp_packed is None:
-            self._wp_packed = self.waist_planar.packed()
-        W = self._wp_packed
-        cands = np.empty((16, self.dof))
-        pose = tgt.rotation is not None
-        if pose:
-            count = kc.waist_planar_pose(W, tgt.position_m, tgt.rotation, cands)
-        else:
-            count = kc.waist_planar_point(W, tgt.position_m, float(self.waist_planar.pitch_of(q_seed)), cands)
-        L, modified, B, Tt = self.chain.packed
-        sols, errs = np.empty((16, self.dof)), np.empty((16, 2))
-        got = kc.pick(cands, count, L, modified, B, Tt, self.chain.lower, self.chain.upper, tgt.position_m,
-                      tgt.rotation if pose else _EYE3, pose, q_seed, float(opts.tol_m), float(opts.tol_rad),
-                      not pose, sols, errs)
-        if not got:
-            return None
-        return IKResult(q=sols[0].copy(), success=True, position_error=float(errs[0, 0]),
-                        orientation_error=float(errs[0, 1]) if pose else None, iterations=0,
-                        reason=f"closed form ({self.closed_form_name()})", searches=0, method="analytic",
-                        solutions=tuple(sols[i].copy() for i in range(got)))
 
     def ik_batch(self, targets: np.ndarray, q0: np.ndarray | list[float] | None = None, *,
                  options: IKOptions | None = None, **overrides: object) -> BatchIKResult:
@@ -526,7 +422,7 @@ class Arm:
         todo = np.flatnonzero(dist <= self._reach + opts.tol_m)
         kc = compiled.closed_forms() if todo.size and compiled.for_batch(int(todo.size)) is not None else None
         if self.waist_planar is not None and todo.size and kc is not None:
-            todo = self._ik_batch_waist_planar_compiled(kc, P_t, R_t, Q0, todo, opts, Q, success, pos, ang)
+            todo = _fast().batch_waist_planar(self, kc, P_t, R_t, Q0, todo, opts, Q, success, pos, ang)
         elif self.waist_planar is not None and todo.size:
             todo = self._ik_batch_waist_planar(P_t, R_t, Q0, todo, opts, Q, success, pos, ang)
         elif self.planar2r is not None and R_t is None:
@@ -536,11 +432,11 @@ class Arm:
                 Q[i], success[i], pos[i] = r.q, r.success, r.position_error
             todo = todo[:0]
         if kc is not None and self.spherical_wrist is not None and R_t is not None and opts.closed_form:
-            todo = self._ik_batch_spherical_wrist_compiled(kc, P_t, R_t, Q0, todo, opts, Q, success, pos, ang,
-                                                           iters, searches)
+            todo = _fast().batch_spherical_wrist(self, kc, P_t, R_t, Q0, todo, opts, Q, success, pos, ang, iters,
+                                                 searches)
         kernel = compiled.for_batch(int(todo.size)) if todo.size and opts.solver is Solver.LM else None
         if kernel is not None:
-            self._ik_batch_compiled(kernel, P_t, R_t, Q0, todo, opts, Q, success, pos, ang, iters, searches)
+            _fast().batch(self, kernel, P_t, R_t, Q0, todo, opts, Q, success, pos, ang, iters, searches)
         elif todo.size:
             t0 = time.perf_counter()
             rng = np.random.default_rng(opts.seed)
@@ -551,37 +447,6 @@ class Arm:
                 ang[todo] = a_e
             compiled.note_python_time(t0)
         return BatchIKResult(Q, success, pos, ang, iters, searches)
-
-    def _ik_batch_compiled(self, kernel: ModuleType, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray,
-                           todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray, pos: np.ndarray,
-                           ang: np.ndarray | None, iters: np.ndarray, searches: np.ndarray) -> None:
-        """The rows ``todo`` of an ``ik_batch`` on the compiled kernel: each row solved exactly as :meth:`ik`
-        solves it (its seed, then the shared restarts), in blocks of :data:`BATCH_BLOCK` rows between which
-        the batch's time limit (``timeout_s`` per target) is checked; rows not reached keep their seed."""
-        deadline = time.perf_counter() + opts.timeout_s * max(1, len(P_t))
-        L, modified, B, Tt = self.chain.packed
-        restarts = self.chain.restart_seeds(opts.seed, opts.max_searches - 1)
-        params = (float(opts.tol_m), float(opts.tol_rad), int(opts.max_iterations), int(opts.patience),
-                  float(opts.progress), float(opts.error_damping), float(opts.damping), NEAR)
-        P = np.ascontiguousarray(P_t[todo])
-        R = np.ascontiguousarray(R_t[todo]) if R_t is not None else _EYE3[None]
-        S = np.ascontiguousarray(Q0[todo])
-        nq = len(todo)
-        q_o, ok_o, err_o = np.empty((nq, self.dof)), np.zeros(nq, dtype=np.bool_), np.full((nq, 2), np.nan)
-        it_o, se_o = np.zeros(nq, dtype=np.int64), np.zeros(nq, dtype=np.int64)
-        q_o[:] = S
-        lower, upper = self.chain.lower, self.chain.upper
-
-        def run(sl: slice) -> None:
-            kernel.solve_many(L, modified, B, Tt, lower, upper, P[sl], R[sl] if R_t is not None else R,
-                              R_t is not None, S[sl], restarts, *params, q_o[sl], ok_o[sl], err_o[sl],
-                              it_o[sl], se_o[sl])
-
-        _run_blocks(nq, opts.threads, deadline, run)
-        Q[todo], success[todo], pos[todo], iters[todo], searches[todo] = q_o, ok_o, err_o[:, 0], it_o, se_o
-        if ang is not None:
-            ang[todo] = err_o[:, 1]
-
 
     def _ik_batch_waist_planar(self, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray,
                                todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray,
@@ -597,63 +462,6 @@ class Arm:
         cands = wp.solve_position_batch(P_t[todo], wp.pitch_of(Q0[todo]))
         exists = ~np.isnan(cands[..., 0])
         return self._take_closed_form(todo, np.nan_to_num(cands), exists, P_t, None, Q0, opts, Q, success, pos, ang)
-
-    def _ik_batch_spherical_wrist_compiled(self, kc: ModuleType, P_t: np.ndarray, R_t: np.ndarray, Q0: np.ndarray,
-                                           todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray,
-                                           pos: np.ndarray, ang: np.ndarray | None, iters: np.ndarray,
-                                           searches: np.ndarray) -> np.ndarray:
-        """The spherical-wrist split for the rows ``todo`` of an ``ik_batch`` (each as :meth:`ik` does it).
-        Returns the rows left for the numerical search."""
-        sw = self.spherical_wrist
-        assert sw is not None and ang is not None
-        L, modified, B, Tt = self.chain.packed
-        restarts = self.chain.restart_seeds(opts.seed, opts.max_searches - 1)
-        n_seeds = min(WRIST_SEEDS, 1 + len(restarts))
-        nq = len(todo)
-        q_o, ok_o, err_o = np.empty((nq, self.dof)), np.zeros(nq, dtype=np.bool_), np.empty((nq, 2))
-        it_o, se_o = np.zeros(nq, dtype=np.int64), np.zeros(nq, dtype=np.int64)
-        P, R, S = (np.ascontiguousarray(a[todo]) for a in (P_t, R_t, Q0))
-        Sw = sw.packed()
-
-        def run(sl: slice) -> None:
-            kc.spherical_wrist_many(Sw, L, modified, B, Tt, self.chain.lower, self.chain.upper, P[sl], R[sl], S[sl],
-                                    restarts, n_seeds - 1, float(opts.tol_m), float(opts.tol_rad),
-                                    int(opts.max_iterations), int(opts.patience), float(opts.progress),
-                                    float(opts.error_damping), float(opts.damping), q_o[sl], ok_o[sl], err_o[sl],
-                                    it_o[sl], se_o[sl])
-
-        _run_blocks(nq, opts.threads, math.inf, run)
-        hit = todo[ok_o]
-        Q[hit], success[hit], pos[hit], ang[hit] = q_o[ok_o], True, err_o[ok_o, 0], err_o[ok_o, 1]
-        iters[todo], searches[todo] = it_o, se_o
-        return todo[~ok_o]
-
-    def _ik_batch_waist_planar_compiled(self, kc: ModuleType, P_t: np.ndarray, R_t: np.ndarray | None,
-                                        Q0: np.ndarray, todo: np.ndarray, opts: IKOptions, Q: np.ndarray,
-                                        success: np.ndarray, pos: np.ndarray, ang: np.ndarray | None) -> np.ndarray:
-        """:meth:`_ik_batch_waist_planar` on the compiled kernel, row by row as :meth:`ik` solves each.
-        Returns the rows left for the numerical search."""
-        assert self.waist_planar is not None
-        if self._wp_packed is None:
-            self._wp_packed = self.waist_planar.packed()
-        L, modified, B, Tt = self.chain.packed
-        nq = len(todo)
-        q_o, ok_o, err_o = np.empty((nq, self.dof)), np.zeros(nq, dtype=np.bool_), np.empty((nq, 2))
-        R = np.ascontiguousarray(R_t[todo]) if R_t is not None else _EYE3[None]
-        P, S = np.ascontiguousarray(P_t[todo]), np.ascontiguousarray(Q0[todo])
-        W, wp = self._wp_packed, self.waist_planar
-
-        def run(sl: slice) -> None:
-            kc.waist_planar_many(W, L, modified, B, Tt, self.chain.lower, self.chain.upper, P[sl],
-                                 R[sl] if R_t is not None else R, R_t is not None, S[sl], wp.s3, wp.s4,
-                                 float(opts.tol_m), float(opts.tol_rad), q_o[sl], ok_o[sl], err_o[sl])
-
-        _run_blocks(nq, opts.threads, math.inf, run)
-        hit = todo[ok_o]
-        Q[hit], success[hit], pos[hit] = q_o[ok_o], True, err_o[ok_o, 0]
-        if ang is not None:
-            ang[hit] = err_o[ok_o, 1]
-        return todo[~ok_o]
 
     def _take_closed_form(self, rows: np.ndarray, cands: np.ndarray, exists: np.ndarray, P_t: np.ndarray,
                           R_t: np.ndarray | None, Q0: np.ndarray, opts: IKOptions, Q: np.ndarray,
@@ -682,26 +490,16 @@ class Arm:
             ang[r] = a_err[idx[hit], b]
         return rows[~hit]
 
-def _run_blocks(rows: int, threads: int, deadline: float, run: Callable[[slice], None]) -> None:
-    """``run`` over blocks of :data:`BATCH_BLOCK` rows, on ``threads`` worker threads (0: one per core; the
-    compiled kernels release the GIL, and each block writes only its own rows), none started after
-    ``deadline`` (``time.perf_counter()``)."""
-    starts = range(0, rows, BATCH_BLOCK)
-    n_threads = min(threads or os.cpu_count() or 1, len(starts))
+_FAST: list[ModuleType] = []
 
-    def work(mine: range) -> None:
-        for b in mine:
-            if time.perf_counter() > deadline:
-                return
-            run(slice(b, b + BATCH_BLOCK))
 
-    if n_threads <= 1:
-        work(starts)
-        return
-    from concurrent.futures import ThreadPoolExecutor  # here: importing it costs CLI start-up (logging, queue)
+def _fast() -> ModuleType:
+    """:mod:`robokin.ik.fast`, imported once the compiled kernel is in use (never at ``import robokin``)."""
+    if not _FAST:
+        from robokin.ik import fast
 
-    with ThreadPoolExecutor(n_threads) as pool:
-        list(pool.map(work, [starts[i::n_threads] for i in range(n_threads)]))
+        _FAST.append(fast)
+    return _FAST[0]
 
 
 def load_arm(path: str | Path) -> Arm:

@@ -1,0 +1,245 @@
+"""Arm's IK and FK on the compiled kernel (:mod:`robokin.ik._jit`, :mod:`robokin.ik._jit_closed`): the
+same seeds, steps, branches and picks as the pure-Python paths in :mod:`robokin.arm`, one kernel call per
+solve (or per block of batch rows). Imported by :class:`robokin.arm.Arm` only once the kernel is loaded."""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable
+from types import ModuleType
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from robokin.ik.numeric import NEAR, WRIST_SEEDS
+from robokin.ik.result import IKOptions, IKResult, Target
+
+if TYPE_CHECKING:
+    from robokin.arm import Arm
+
+_EYE3 = np.eye(3)
+FIRST_RESTARTS = 3
+"""Restarts the kernel tries in the same call as the seed's search (then the time limit is checked)."""
+BATCH_BLOCK = 256
+"""Rows of an ``ik_batch`` per kernel call (the time limit is checked between calls)."""
+
+
+def fk(arm: Arm, kernel: ModuleType, q: np.ndarray | list[float]) -> np.ndarray | None:
+    """:meth:`fk` on the compiled kernel for well-formed input; None sends anything else (wrong shape,
+    not finite, not numbers) to the checked path, which raises."""
+    if type(q) is not np.ndarray or q.dtype != np.float64 or not q.flags.c_contiguous:
+        try:
+            q = np.ascontiguousarray(q, dtype=float)
+        except (TypeError, ValueError):
+            return None
+    L, modified, B, Tt = arm.chain.packed
+    if q.shape == (arm.dof,):
+        T = kernel.fk(L, modified, B, Tt, q)
+        return T if T[3, 3] == 1.0 else None
+    if q.ndim == 2 and q.shape[1] == arm.dof and np.isfinite(q).all():
+        return kernel.fk_many(L, modified, B, Tt, q)
+    return None
+
+
+def ik(arm: Arm, kernel: ModuleType, tgt: Target, q_seed: np.ndarray, opts: IKOptions) -> IKResult:
+    """:meth:`ik`'s numerical search on the compiled kernel, in one call for the usual case (the seed's
+    search and the first :data:`FIRST_RESTARTS` restarts); further restarts in blocks, with the time
+    limit checked between them. The same seeds and answers as :func:`robokin.ik.numeric.search`."""
+    t_start = time.perf_counter()
+    if opts is not arm._kparams_for:
+        arm._kparams = (float(opts.tol_m), float(opts.tol_rad), int(opts.max_iterations), int(opts.patience),
+                         float(opts.progress), float(opts.error_damping), float(opts.damping), NEAR)
+        arm._kparams_for = opts
+    params = arm._kparams
+    L, modified, B, Tt = arm.chain.packed
+    lower, upper = arm.chain.lower, arm.chain.upper
+    restarts = arm.chain.restart_seeds(opts.seed, opts.max_searches - 1)
+    pose = tgt.rotation is not None
+    R_t = tgt.rotation if pose else _EYE3
+    first = min(FIRST_RESTARTS, len(restarts))
+    q, ok, pos, ang, iterations, searches, best = kernel.solve_one(
+        L, modified, B, Tt, lower, upper, tgt.position_m, R_t, pose, q_seed, restarts, first, *params)
+    reason = "converged"
+    if not ok:
+        done, block = first, 2 * FIRST_RESTARTS
+        sol_q, sol_err = np.empty((1, arm.dof)), np.empty((1, 2))
+        reason = ""
+        while done < len(restarts):
+            if time.perf_counter() - t_start > opts.timeout_s:
+                reason = f"no solution within the time limit ({opts.timeout_s:g} s, {searches} searches)"
+                break
+            chunk = restarts[done:done + block]
+            k, it, se = kernel.search(L, modified, B, Tt, lower, upper, tgt.position_m, R_t, pose, chunk,
+                                      len(chunk), *params, False, sol_q, sol_err, best)
+            iterations, searches, done, block = iterations + it, searches + se, done + len(chunk), 2 * block
+            if k:
+                kernel.fit_nearest(sol_q[0], L, lower, upper, q_seed, q)
+                ok, pos, ang, reason = True, sol_err[0, 0], sol_err[0, 1], "converged"
+                break
+        if not ok:
+            q, pos, ang = best[:arm.dof].copy(), best[arm.dof], best[arm.dof + 1]
+            reason = reason or (f"no solution in {searches} searches of up to {opts.max_iterations} "
+                                "iterations inside the joint limits")
+    return IKResult(q=q, success=ok, position_error=float(pos), orientation_error=float(ang) if pose else None,
+                    iterations=int(iterations), reason=reason, searches=int(searches), method="lm",
+                    solutions=(q,) if ok else ())
+
+
+def spherical_wrist(arm: Arm, kc: ModuleType, tgt: Target, q_seed: np.ndarray, opts: IKOptions,
+                                 restarts: np.ndarray, n_seeds: int) -> IKResult | None:
+    """:meth:`_ik_spherical_wrist` on the compiled kernel (the same seeds, steps, branches and pick)."""
+    sw = arm.spherical_wrist
+    assert sw is not None
+    L, modified, B, Tt = arm.chain.packed
+    sols, errs = np.empty((2, arm.dof)), np.empty((2, 2))
+    got, iterations, searches = kc.spherical_wrist(
+        sw.packed(), L, modified, B, Tt, arm.chain.lower, arm.chain.upper, tgt.position_m, tgt.rotation,
+        q_seed, restarts, n_seeds - 1, float(opts.tol_m), float(opts.tol_rad), int(opts.max_iterations),
+        int(opts.patience), float(opts.progress), float(opts.error_damping), float(opts.damping), sols, errs)
+    if not got:
+        return None
+    return IKResult(q=sols[0].copy(), success=True, position_error=float(errs[0, 0]),
+                    orientation_error=float(errs[0, 1]), iterations=int(iterations),
+                    reason="closed-form wrist on the solved wrist centre", searches=int(searches),
+                    method="spherical wrist", solutions=tuple(sols[i].copy() for i in range(got)))
+
+
+def waist_planar(arm: Arm, kc: ModuleType, tgt: Target, q_seed: np.ndarray, opts: IKOptions
+                              ) -> IKResult | None:
+    """:meth:`_ik_closed_form` for a waist + planar arm on the compiled kernel: the same candidates,
+    fitting, order and FK check (tests/test_ik_compiled.py compares them); None to go on numerically."""
+    assert arm.waist_planar is not None
+    if arm._wp_packed is None:
+        arm._wp_packed = arm.waist_planar.packed()
+    W = arm._wp_packed
+    cands = np.empty((16, arm.dof))
+    pose = tgt.rotation is not None
+    if pose:
+        count = kc.waist_planar_pose(W, tgt.position_m, tgt.rotation, cands)
+    else:
+        count = kc.waist_planar_point(W, tgt.position_m, float(arm.waist_planar.pitch_of(q_seed)), cands)
+    L, modified, B, Tt = arm.chain.packed
+    sols, errs = np.empty((16, arm.dof)), np.empty((16, 2))
+    got = kc.pick(cands, count, L, modified, B, Tt, arm.chain.lower, arm.chain.upper, tgt.position_m,
+                  tgt.rotation if pose else _EYE3, pose, q_seed, float(opts.tol_m), float(opts.tol_rad),
+                  not pose, sols, errs)
+    if not got:
+        return None
+    return IKResult(q=sols[0].copy(), success=True, position_error=float(errs[0, 0]),
+                    orientation_error=float(errs[0, 1]) if pose else None, iterations=0,
+                    reason=f"closed form ({arm.closed_form_name()})", searches=0, method="analytic",
+                    solutions=tuple(sols[i].copy() for i in range(got)))
+
+
+def batch(arm: Arm, kernel: ModuleType, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray,
+                       todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray, pos: np.ndarray,
+                       ang: np.ndarray | None, iters: np.ndarray, searches: np.ndarray) -> None:
+    """The rows ``todo`` of an ``ik_batch`` on the compiled kernel: each row solved exactly as :meth:`ik`
+    solves it (its seed, then the shared restarts), in blocks of :data:`BATCH_BLOCK` rows between which
+    the batch's time limit (``timeout_s`` per target) is checked; rows not reached keep their seed."""
+    deadline = time.perf_counter() + opts.timeout_s * max(1, len(P_t))
+    L, modified, B, Tt = arm.chain.packed
+    restarts = arm.chain.restart_seeds(opts.seed, opts.max_searches - 1)
+    params = (float(opts.tol_m), float(opts.tol_rad), int(opts.max_iterations), int(opts.patience),
+              float(opts.progress), float(opts.error_damping), float(opts.damping), NEAR)
+    P = np.ascontiguousarray(P_t[todo])
+    R = np.ascontiguousarray(R_t[todo]) if R_t is not None else _EYE3[None]
+    S = np.ascontiguousarray(Q0[todo])
+    nq = len(todo)
+    q_o, ok_o, err_o = np.empty((nq, arm.dof)), np.zeros(nq, dtype=np.bool_), np.full((nq, 2), np.nan)
+    it_o, se_o = np.zeros(nq, dtype=np.int64), np.zeros(nq, dtype=np.int64)
+    q_o[:] = S
+    lower, upper = arm.chain.lower, arm.chain.upper
+
+    def run(sl: slice) -> None:
+        kernel.solve_many(L, modified, B, Tt, lower, upper, P[sl], R[sl] if R_t is not None else R,
+                          R_t is not None, S[sl], restarts, *params, q_o[sl], ok_o[sl], err_o[sl],
+                          it_o[sl], se_o[sl])
+
+    run_blocks(nq, opts.threads, deadline, run)
+    Q[todo], success[todo], pos[todo], iters[todo], searches[todo] = q_o, ok_o, err_o[:, 0], it_o, se_o
+    if ang is not None:
+        ang[todo] = err_o[:, 1]
+
+
+def batch_spherical_wrist(arm: Arm, kc: ModuleType, P_t: np.ndarray, R_t: np.ndarray, Q0: np.ndarray,
+                                       todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray,
+                                       pos: np.ndarray, ang: np.ndarray | None, iters: np.ndarray,
+                                       searches: np.ndarray) -> np.ndarray:
+    """The spherical-wrist split for the rows ``todo`` of an ``ik_batch`` (each as :meth:`ik` does it).
+    Returns the rows left for the numerical search."""
+    sw = arm.spherical_wrist
+    assert sw is not None and ang is not None
+    L, modified, B, Tt = arm.chain.packed
+    restarts = arm.chain.restart_seeds(opts.seed, opts.max_searches - 1)
+    n_seeds = min(WRIST_SEEDS, 1 + len(restarts))
+    nq = len(todo)
+    q_o, ok_o, err_o = np.empty((nq, arm.dof)), np.zeros(nq, dtype=np.bool_), np.empty((nq, 2))
+    it_o, se_o = np.zeros(nq, dtype=np.int64), np.zeros(nq, dtype=np.int64)
+    P, R, S = (np.ascontiguousarray(a[todo]) for a in (P_t, R_t, Q0))
+    Sw = sw.packed()
+
+    def run(sl: slice) -> None:
+        kc.spherical_wrist_many(Sw, L, modified, B, Tt, arm.chain.lower, arm.chain.upper, P[sl], R[sl], S[sl],
+                                restarts, n_seeds - 1, float(opts.tol_m), float(opts.tol_rad),
+                                int(opts.max_iterations), int(opts.patience), float(opts.progress),
+                                float(opts.error_damping), float(opts.damping), q_o[sl], ok_o[sl], err_o[sl],
+                                it_o[sl], se_o[sl])
+
+    run_blocks(nq, opts.threads, math.inf, run)
+    hit = todo[ok_o]
+    Q[hit], success[hit], pos[hit], ang[hit] = q_o[ok_o], True, err_o[ok_o, 0], err_o[ok_o, 1]
+    iters[todo], searches[todo] = it_o, se_o
+    return todo[~ok_o]
+
+
+def batch_waist_planar(arm: Arm, kc: ModuleType, P_t: np.ndarray, R_t: np.ndarray | None,
+                                    Q0: np.ndarray, todo: np.ndarray, opts: IKOptions, Q: np.ndarray,
+                                    success: np.ndarray, pos: np.ndarray, ang: np.ndarray | None) -> np.ndarray:
+    """:meth:`_ik_batch_waist_planar` on the compiled kernel, row by row as :meth:`ik` solves each.
+    Returns the rows left for the numerical search."""
+    assert arm.waist_planar is not None
+    if arm._wp_packed is None:
+        arm._wp_packed = arm.waist_planar.packed()
+    L, modified, B, Tt = arm.chain.packed
+    nq = len(todo)
+    q_o, ok_o, err_o = np.empty((nq, arm.dof)), np.zeros(nq, dtype=np.bool_), np.empty((nq, 2))
+    R = np.ascontiguousarray(R_t[todo]) if R_t is not None else _EYE3[None]
+    P, S = np.ascontiguousarray(P_t[todo]), np.ascontiguousarray(Q0[todo])
+    W, wp = arm._wp_packed, arm.waist_planar
+
+    def run(sl: slice) -> None:
+        kc.waist_planar_many(W, L, modified, B, Tt, arm.chain.lower, arm.chain.upper, P[sl],
+                             R[sl] if R_t is not None else R, R_t is not None, S[sl], wp.s3, wp.s4,
+                             float(opts.tol_m), float(opts.tol_rad), q_o[sl], ok_o[sl], err_o[sl])
+
+    run_blocks(nq, opts.threads, math.inf, run)
+    hit = todo[ok_o]
+    Q[hit], success[hit], pos[hit] = q_o[ok_o], True, err_o[ok_o, 0]
+    if ang is not None:
+        ang[hit] = err_o[ok_o, 1]
+    return todo[~ok_o]
+
+
+def run_blocks(rows: int, threads: int, deadline: float, run: Callable[[slice], None]) -> None:
+    """``run`` over blocks of :data:`BATCH_BLOCK` rows, on ``threads`` worker threads (0: one per core; the
+    compiled kernels release the GIL, and each block writes only its own rows), none started after
+    ``deadline`` (``time.perf_counter()``)."""
+    starts = range(0, rows, BATCH_BLOCK)
+    n_threads = min(threads or os.cpu_count() or 1, len(starts))
+
+    def work(mine: range) -> None:
+        for b in mine:
+            if time.perf_counter() > deadline:
+                return
+            run(slice(b, b + BATCH_BLOCK))
+
+    if n_threads <= 1:
+        work(starts)
+        return
+    from concurrent.futures import ThreadPoolExecutor  # here: importing it costs CLI start-up (logging, queue)
+
+    with ThreadPoolExecutor(n_threads) as pool:
+        list(pool.map(work, [starts[i::n_threads] for i in range(n_threads)]))
