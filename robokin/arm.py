@@ -10,21 +10,25 @@
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
 from robokin.chain import Chain
 from robokin.config import load_arm_spec
 from robokin.errors import JointValueError, TargetError
-from robokin.ik.analytic import ClosedForm, Planar2R, WaistPlanar, fit_to_limits_batch
+from robokin.ik import compiled
+from robokin.ik.analytic import ClosedForm, Planar2R, SphericalWrist, WaistPlanar, fit_to_limits_batch
 from robokin.ik.batch import solve_batch
-from robokin.ik.numeric import search
-from robokin.ik.result import IKOptions, IKResult, Target
+from robokin.ik.numeric import WRIST_SEEDS, search, search_compiled, wrist_centre_search
+from robokin.ik.result import IKOptions, IKResult, Solver, Target
 from robokin.spec import ArmSpec
 
 _DEFAULT_OPTIONS = IKOptions()
+_F64 = np.dtype(np.float64)
 
 
 def _fit_to_limits(q: list[float], revolute: list[bool], lower: list[float], upper: list[float],
@@ -67,10 +71,17 @@ class Arm:
         self.chain = Chain(spec)
         self.planar2r = Planar2R.detect(self.chain)
         self.waist_planar = WaistPlanar.detect(self.chain)
+        self.spherical_wrist = SphericalWrist.detect(self.chain)
         self._reach_centre, self._reach = self.chain.reach_bound()
         self._rev = self.chain.revolute.tolist()
         self._lo = self.chain.lower.tolist()
         self._hi = self.chain.upper.tolist()
+        self._seed = (self.chain.lower + self.chain.upper) / 2
+        self._centre_list = self._reach_centre.tolist()
+        self._kparams_for: IKOptions | None = None
+        self._kparams: tuple = ()
+        self._wp_packed: np.ndarray | None = None
+        self._shape_q = (self.dof,)
 
     # ------------------------------------------------------------------ description
     @property
@@ -146,7 +157,7 @@ class Arm:
         Zero joints are often a singular, stretched-out pose (the Panda's is) from which numerical IK
         needs more restarts; mid-range measured best on the benchmark arms (BENCHMARKS.md).
         """
-        return (self.chain.lower + self.chain.upper) / 2
+        return self._seed.copy()
 
     # ------------------------------------------------------------------ kinematics
     def fk(self, q: np.ndarray | list[float]) -> np.ndarray:
@@ -154,6 +165,15 @@ class Arm:
 
         ``q`` of shape (n,) gives (4, 4); (B, n) gives (B, 4, 4).
         """
+        kernel = compiled.loaded()  # FK never loads the kernel (a one-shot `robokin fk` must not pay for it)
+        if kernel is not None:
+            if type(q) is np.ndarray and q.shape == self._shape_q and q.dtype == _F64 and q.flags.c_contiguous:
+                T = kernel.fk(*self.chain.packed, q)  # the common case, inline: ~0.3 µs of wrapper less
+                if T[3, 3] == 1.0:
+                    return T
+            T = _fast().fk(self, kernel, q)
+            if T is not None:
+                return T
         arr = self.check_q(q)
         T, _, _, _ = self.chain.batch_state(np.atleast_2d(arr))
         return T[0] if arr.ndim == 1 else T
@@ -190,7 +210,7 @@ class Arm:
         return replace(opts, **overrides) if overrides else opts
 
     def _unreachable(self, position_m: np.ndarray, tol_m: float) -> str | None:
-        dist = float(np.linalg.norm(position_m - self._reach_centre))
+        dist = math.dist(position_m.tolist(), self._centre_list)
         if dist > self._reach + tol_m:
             return (f"unreachable: the target is {dist:.6g} m from the first joint, beyond the arm's "
                     f"reach of {self._reach:.6g} m")
@@ -208,7 +228,7 @@ class Arm:
         """
         opts = self._options(options, overrides)
         tgt = Target.from_array(target)
-        q_seed = self.ik_seed if q0 is None else self.check_q(q0, within_limits=True, what="q0")
+        q_seed = self._seed if q0 is None else self.check_q(q0, within_limits=True, what="q0")
         if q_seed.ndim != 1:
             raise JointValueError(f"q0 must be one joint vector of {self.dof} values")
         why = self._unreachable(tgt.position_m, opts.tol_m)
@@ -219,7 +239,15 @@ class Arm:
         closed = self._ik_closed_form(tgt, q_seed, opts, all_solutions) if opts.closed_form else None
         if closed is not None:
             return closed
-        out = search(self.chain, tgt, q_seed, opts, want_all=all_solutions)
+        kernel = compiled.for_solve() if opts.solver is Solver.LM else None
+        if kernel is not None and not all_solutions:
+            return _fast().ik(self, kernel, tgt, q_seed, opts)
+        if kernel is not None:
+            out = search_compiled(kernel, self.chain, tgt, q_seed, opts, want_all=all_solutions)
+        else:
+            t0 = time.perf_counter()
+            out = search(self.chain, tgt, q_seed, opts, want_all=all_solutions)
+            compiled.note_python_time(t0)
         sols = self._nearest_first([q for q, _, _ in out.solutions], q_seed)
         if sols:
             q, success, reason = sols[0], True, "converged"
@@ -249,6 +277,8 @@ class Arm:
         """Which closed form this arm's geometry admits (None: numerical IK only)."""
         if self.planar2r is not None:
             return "planar two-link (points)"
+        if self.spherical_wrist is not None:
+            return "spherical wrist (poses: wrist centre by LM on three joints, then the wrist in closed form)"
         if self.waist_planar is not None:
             return "waist + planar three-link (poses; points with the free pitch nearest the seed's)"
         return None
@@ -286,6 +316,12 @@ class Arm:
         with no valid branch falls through to the numerical search.
         """
         cf: ClosedForm
+        if self.spherical_wrist is not None and tgt.rotation is not None and not all_solutions:
+            return self._ik_spherical_wrist(tgt, q_seed, opts)
+        if self.waist_planar is not None and not (all_solutions and tgt.position_only):
+            kc = compiled.closed_forms() if compiled.for_solve() is not None else None
+            if kc is not None:
+                return _fast().waist_planar(self, kc, tgt, q_seed, opts)
         if self.planar2r is not None and tgt.position_only:
             cf, final, pick_one = self.planar2r.solve(tgt.position_m), True, False
         elif self.waist_planar is not None and not tgt.position_only:
@@ -316,6 +352,40 @@ class Arm:
         return IKResult(q=q_seed.copy(), success=False, position_error=float("nan"),
                         orientation_error=None if tgt.position_only else float("nan"), iterations=0,
                         reason=reason, searches=0, method="analytic")
+
+    def _ik_spherical_wrist(self, tgt: Target, q_seed: np.ndarray, opts: IKOptions) -> IKResult | None:
+        """A pose by Pieper's split (:class:`SphericalWrist`): from ``q0``, then from the first restarts (up
+        to :data:`WRIST_SEEDS` seeds), the wrist centre by LM on three joints and the wrist in closed form;
+        the branches that fit the limits and pass FK, nearest ``q0`` first. None: go on numerically."""
+        sw = self.spherical_wrist
+        assert sw is not None and tgt.rotation is not None
+        kc = compiled.closed_forms() if compiled.for_solve() is not None else None
+        restarts = self.chain.restart_seeds(opts.seed, opts.max_searches - 1)
+        n_seeds = min(WRIST_SEEDS, 1 + len(restarts))
+        if kc is not None:
+            return _fast().spherical_wrist(self, kc, tgt, q_seed, opts, restarts, n_seeds)
+        R_t = tgt.rotation
+        W_t = tuple((tgt.position_m + R_t @ np.array(sw.w_tool)).tolist())
+        iterations = 0
+        for k in range(n_seeds):
+            seed = q_seed if k == 0 else restarts[k - 1]
+            q0 = np.clip(seed, self.chain.lower, self.chain.upper).tolist()
+            q, ok, it = wrist_centre_search(self.chain, sw.t_m, W_t, q0, opts)
+            iterations += it
+            if not ok:
+                continue
+            cands = [np.array(q[:3] + w) for w in sw.wrist(self.chain, q[:3], R_t)]
+            sols, errs = [], []
+            for cand in self._nearest_first(cands, q_seed):
+                pos_q, ang_q = self._errors(cand, tgt)
+                if pos_q < opts.tol_m and ang_q is not None and ang_q < opts.tol_rad:
+                    sols.append(cand)
+                    errs.append((pos_q, ang_q))
+            if sols:
+                return IKResult(q=sols[0], success=True, position_error=errs[0][0], orientation_error=errs[0][1],
+                                iterations=iterations, reason="closed-form wrist on the solved wrist centre",
+                                searches=k + 1, method="spherical wrist", solutions=tuple(sols))
+        return None
 
     def ik_batch(self, targets: np.ndarray, q0: np.ndarray | list[float] | None = None, *,
                  options: IKOptions | None = None, **overrides: object) -> BatchIKResult:
@@ -350,7 +420,10 @@ class Arm:
         searches = np.zeros(N, dtype=int)
         dist = np.linalg.norm(P_t - self._reach_centre, axis=1)
         todo = np.flatnonzero(dist <= self._reach + opts.tol_m)
-        if self.waist_planar is not None and todo.size:
+        kc = compiled.closed_forms() if todo.size and compiled.for_batch(int(todo.size)) is not None else None
+        if self.waist_planar is not None and todo.size and kc is not None:
+            todo = _fast().batch_waist_planar(self, kc, P_t, R_t, Q0, todo, opts, Q, success, pos, ang)
+        elif self.waist_planar is not None and todo.size:
             todo = self._ik_batch_waist_planar(P_t, R_t, Q0, todo, opts, Q, success, pos, ang)
         elif self.planar2r is not None and R_t is None:
             for i in todo:
@@ -358,15 +431,22 @@ class Arm:
                 assert r is not None
                 Q[i], success[i], pos[i] = r.q, r.success, r.position_error
             todo = todo[:0]
-        if todo.size:
+        if kc is not None and self.spherical_wrist is not None and R_t is not None and opts.closed_form:
+            todo = _fast().batch_spherical_wrist(self, kc, P_t, R_t, Q0, todo, opts, Q, success, pos, ang, iters,
+                                                 searches)
+        kernel = compiled.for_batch(int(todo.size)) if todo.size and opts.solver is Solver.LM else None
+        if kernel is not None:
+            _fast().batch(self, kernel, P_t, R_t, Q0, todo, opts, Q, success, pos, ang, iters, searches)
+        elif todo.size:
+            t0 = time.perf_counter()
             rng = np.random.default_rng(opts.seed)
             q_s, ok, p_e, a_e, it, se = solve_batch(
                 self.chain, P_t[todo], None if R_t is None else R_t[todo], Q0[todo], opts, rng)
             Q[todo], success[todo], pos[todo], iters[todo], searches[todo] = q_s, ok, p_e, it, se
             if ang is not None:
                 ang[todo] = a_e
+            compiled.note_python_time(t0)
         return BatchIKResult(Q, success, pos, ang, iters, searches)
-
 
     def _ik_batch_waist_planar(self, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray,
                                todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray,
@@ -409,6 +489,18 @@ class Arm:
         if ang is not None and a_err is not None:
             ang[r] = a_err[idx[hit], b]
         return rows[~hit]
+
+_FAST: list[ModuleType] = []
+
+
+def _fast() -> ModuleType:
+    """:mod:`robokin.ik.fast`, imported once the compiled kernel is in use (never at ``import robokin``)."""
+    if not _FAST:
+        from robokin.ik import fast
+
+        _FAST.append(fast)
+    return _FAST[0]
+
 
 def load_arm(path: str | Path) -> Arm:
     """Load and validate an arm config (YAML) into an :class:`Arm`. Raises :class:`ConfigError`."""

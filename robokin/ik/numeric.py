@@ -135,12 +135,11 @@ class SearchOutcome:
         self.reason = ""
 
 
-def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, want_all: bool = False,
-           rng: np.random.Generator | None = None) -> SearchOutcome:
+def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, want_all: bool = False
+           ) -> SearchOutcome:
     """Run searches from ``q0`` then random seeds until one converges (or, ``want_all``, until the budget
     is spent); return every converged vector (m-error, rad-error) and the best attempt."""
     lower, upper = chain.lower.tolist(), chain.upper.tolist()
-    lower_a, span_a = chain.lower, chain.upper - chain.lower
     p_t = tuple(target.position_m.tolist())
     R_t = None if target.rotation is None else tuple(map(tuple, target.rotation.T.tolist()))
     position_only = R_t is None
@@ -149,7 +148,6 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
     out = SearchOutcome()
     deadline = time.perf_counter() + opts.timeout_s
     seed = [min(max(v, lo), hi) for v, lo, hi in zip(q0.tolist(), lower, upper)]
-    n = chain.n
     patience, max_iterations = opts.patience, opts.max_iterations
     near_m, near_rad = NEAR * tol_m, NEAR * tol_rad
     best_total, best = math.inf, None
@@ -182,9 +180,9 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
         if time.perf_counter() > deadline:
             timed_out = True
             break
-        if rng is None:  # made only when a restart is needed: creating a Generator costs ~7 µs
-            rng = np.random.default_rng(opts.seed)
-        seed = (lower_a + rng.random(n) * span_a).tolist()
+        if out.searches >= opts.max_searches:
+            break
+        seed = chain.restart_seeds(opts.seed, opts.max_searches - 1)[out.searches - 1].tolist()
     if best is not None:
         out.best_q, out.best_pos, out.best_angle = np.array(best[0]), best[1], best[2]
     if out.solutions:
@@ -195,3 +193,101 @@ def search(chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *, wan
         out.reason = (f"no solution in {out.searches} searches of up to {opts.max_iterations} iterations "
                       "inside the joint limits")
     return out
+
+
+def search_compiled(kernel, chain: Chain, target: Target, q0: np.ndarray, opts: IKOptions, *,
+                    want_all: bool = False) -> SearchOutcome:
+    """:func:`search` (LM) on the compiled kernel (:mod:`robokin.ik._jit`): the same seeds — ``q0``,
+    then the random restarts of ``default_rng(opts.seed)``, drawn only if the first search fails — and
+    the same answers. The time limit is checked between blocks of restarts."""
+    L, modified, B, Tt = chain.packed
+    lower, upper = chain.lower, chain.upper
+    n = chain.n
+    pose = target.rotation is not None
+    R_t = target.rotation if pose else _NO_ROTATION
+    sol_q = np.empty((1 if not want_all else opts.max_searches, n))
+    sol_err = np.empty((sol_q.shape[0], 2))
+    best = np.empty(n + 3)
+    best[n + 2] = math.inf
+    seeds = np.minimum(np.maximum(q0, lower), upper).reshape(1, n)
+    args = (float(opts.tol_m), float(opts.tol_rad), int(opts.max_iterations), int(opts.patience),
+            float(opts.progress), float(opts.error_damping), float(opts.damping), NEAR, bool(want_all))
+    k, iterations, searches = kernel.search(L, modified, B, Tt, lower, upper, target.position_m, R_t, pose, seeds,
+                                            1, *args, sol_q, sol_err, best)
+    timed_out = False
+    if (k == 0 or want_all) and opts.max_searches > 1:
+        deadline = time.perf_counter() + opts.timeout_s
+        restarts = chain.restart_seeds(opts.seed, opts.max_searches - 1)
+        done = 0
+        block = 4
+        while done < restarts.shape[0] and (k == 0 or want_all):
+            if time.perf_counter() > deadline:
+                timed_out = True
+                break
+            chunk = restarts[done:done + block]
+            got, it, se = kernel.search(L, modified, B, Tt, lower, upper, target.position_m, R_t, pose, chunk,
+                                        chunk.shape[0], *args, sol_q[k:], sol_err[k:], best)
+            k, iterations, searches, done = k + got, iterations + it, searches + se, done + chunk.shape[0]
+            block *= 2
+    out = SearchOutcome()
+    out.solutions = [(sol_q[i].copy(), float(sol_err[i, 0]), float(sol_err[i, 1])) for i in range(k)]
+    out.best_q, out.best_pos, out.best_angle = best[:n].copy(), float(best[n]), float(best[n + 1])
+    out.iterations, out.searches = int(iterations), int(searches)
+    if k:
+        out.reason = "converged"
+    elif timed_out:
+        out.reason = f"no solution within the time limit ({opts.timeout_s:g} s, {out.searches} searches)"
+    else:
+        out.reason = (f"no solution in {out.searches} searches of up to {opts.max_iterations} iterations "
+                      "inside the joint limits")
+    return out
+
+
+_NO_ROTATION = np.eye(3)
+
+
+WRIST_SEEDS = 8
+"""Seeds (``q0``, then the first restarts) the spherical-wrist split tries before the full numerical search."""
+WRIST_TOL = 0.5
+"""The wrist centre is solved to this fraction of ``tol_m`` (the closed-form wrist adds only rounding)."""
+
+
+def wrist_centre_search(chain: Chain, t_m: float, W_t: tuple[float, float, float], q: list[float],
+                        opts: IKOptions) -> tuple[list[float], bool, int]:
+    """LM on the first three joints only, putting the wrist centre (joint 4's origin + ``t_m`` along its
+    axis) at ``W_t``; the last three joints stay as they are. The stall rule of :func:`search`.
+    Returns (q, converged, iterations)."""
+    lower, upper = chain.lower.tolist(), chain.upper.tolist()
+    rev = chain._rev_list
+    tol = opts.tol_m * WRIST_TOL
+    best_E, best_it = math.inf, 0
+    iterations = 0
+    for it in range(opts.max_iterations + 1):
+        st = chain.scalar_state(q)
+        o3, z3 = st.origins[3], st.axes[3]
+        W = (o3[0] + t_m * z3[0], o3[1] + t_m * z3[1], o3[2] + t_m * z3[2])
+        e = [W_t[0] - W[0], W_t[1] - W[1], W_t[2] - W[2]]
+        E = 0.5 * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+        if math.sqrt(2.0 * E) < tol:
+            return q, True, iterations
+        if best_E * opts.progress > E:
+            best_E, best_it = E, it
+        elif it - best_it >= opts.patience or it == opts.max_iterations:
+            break
+        iterations += 1
+        rows: list[list[float]] = [[], [], []]
+        for j in range(3):
+            (z0, z1, z2), (p0, p1, p2) = st.axes[j], st.origins[j]
+            if rev[j]:
+                d0, d1, d2 = W[0] - p0, W[1] - p1, W[2] - p2
+                col = (z1 * d2 - z2 * d1, z2 * d0 - z0 * d2, z0 * d1 - z1 * d0)
+            else:
+                col = (z0, z1, z2)
+            rows[0].append(col[0])
+            rows[1].append(col[1])
+            rows[2].append(col[2])
+        dq = lm_step(rows, e, opts.error_damping * E + opts.damping)
+        if dq is None:
+            break
+        q = [min(max(q[j] + dq[j], lower[j]), upper[j]) if j < 3 else q[j] for j in range(len(q))]
+    return q, False, iterations

@@ -1,0 +1,164 @@
+"""When IK and FK run on the compiled kernel (:mod:`robokin.ik._jit`, numba) and when on plain Python.
+
+Both paths give the same answers (to rounding); the compiled one is 10–50× faster per solve but costs
+~0.5 s to load (importing numba and its cached machine code) and, the first time on a machine, some
+seconds to compile. So nothing loads it at ``import robokin``; a process gets it:
+
+* at once with ``ROBOKIN_COMPILED=1`` in the environment, or after :func:`load`;
+* by itself (``ROBOKIN_COMPILED`` unset or ``auto``) once the process has spent :data:`AUTO_AFTER_S` of
+  wall time in pure-Python IK (about what loading costs: the ski-rental rule, never more than twice the
+  best choice made in hindsight; the first solve, which imports scipy's LAPACK, is not counted), or at the
+  first ``ik_batch`` of :data:`AUTO_BATCH_ROWS` targets or more — a one-shot CLI call or a short planned
+  line never pays the load, a program that solves thousands of targets soon stops paying Python;
+* never with ``ROBOKIN_COMPILED=0``, or where numba is not installed (``pip install robokin[fast]``).
+
+``auto`` never compiles: it loads only code already in numba's cache (:func:`cached`), so a program is
+never stalled by a first compilation it did not ask for. ``python -m robokin.ik.compiled`` compiles and
+caches the kernel (once per machine and robokin version); so does the first explicit use.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+from types import ModuleType
+
+AUTO_AFTER_S = 0.5
+"""Seconds of pure-Python IK after which a process in ``auto`` mode loads the compiled kernel."""
+AUTO_BATCH_ROWS = 64
+"""An ``ik_batch`` of at least this many targets loads the compiled kernel in ``auto`` mode."""
+
+_state: dict[str, object] = {"kernel": None, "failed": None, "spent_s": 0.0, "mode": None, "solves": 0}
+_MODES = ("0", "1", "auto")
+
+
+def mode() -> str:
+    """``0`` (never), ``1`` (always) or ``auto``: :func:`set_mode`'s, else ``ROBOKIN_COMPILED``'s at first use."""
+    m = _state["mode"]
+    if m is None:
+        value = os.environ.get("ROBOKIN_COMPILED", "auto").strip().lower()
+        m = _state["mode"] = value if value in _MODES else "auto"
+    return m  # type: ignore[return-value]
+
+
+def set_mode(value: str) -> None:
+    """Override ``ROBOKIN_COMPILED`` for this process: ``"0"``, ``"1"`` or ``"auto"``."""
+    if value not in _MODES:
+        raise ValueError(f"compiled mode must be one of: {', '.join(_MODES)}; got {value!r}")
+    _state["mode"] = value
+
+
+def load() -> ModuleType | None:
+    """Import (and, on first use on this machine, compile) the kernel; None when numba is missing or the
+    mode is ``0``. Why it is missing is kept for :func:`why_not`."""
+    if mode() == "0":
+        return None
+    kernel = _state["kernel"]
+    if kernel is not None:
+        return kernel  # type: ignore[return-value]
+    if _state["failed"] is not None:
+        return None
+    try:
+        from robokin.ik import _jit, _jit_closed
+    except ImportError as exc:  # numba absent (or broken): the pure-Python path serves
+        _state["failed"] = f"numba not importable ({exc})"
+        return None
+    _state["kernel"], _state["closed"] = _jit, _jit_closed
+    return _jit
+
+
+def closed_forms() -> ModuleType | None:
+    """The compiled closed forms (:mod:`robokin.ik._jit_closed`), once :func:`load` has run."""
+    return None if _state["mode"] == "0" else _state.get("closed")  # type: ignore[return-value]
+
+
+def why_not() -> str | None:
+    """Why the compiled kernel is not in use (None when it is)."""
+    if mode() == "0":
+        return "disabled (ROBOKIN_COMPILED=0)"
+    if _state["kernel"] is not None:
+        return None
+    return _state["failed"] or "not loaded yet (auto mode: loads after sustained IK work)"  # type: ignore[return-value]
+
+
+def loaded() -> ModuleType | None:
+    """The kernel if it is loaded and not disabled; never loads it."""
+    return None if _state["mode"] == "0" else _state["kernel"]  # type: ignore[return-value]
+
+
+def cached() -> bool:
+    """True when this machine holds the kernel's compiled code (numba's on-disk cache), so loading it costs
+    a fraction of a second rather than a compilation (~30 s to minutes on a small shared machine)."""
+    if _state.get("cached") is None:
+        dirs = [Path(__file__).parent / "__pycache__"]
+        if os.environ.get("NUMBA_CACHE_DIR"):
+            dirs.append(Path(os.environ["NUMBA_CACHE_DIR"]))
+        _state["cached"] = any(any(d.rglob("_jit.solve_one-*.nbi")) for d in dirs if d.is_dir())
+    return bool(_state["cached"])
+
+
+def for_solve() -> ModuleType | None:
+    """The kernel for one IK or FK call, loading it when the policy says so (None: plain Python)."""
+    kernel = _state["kernel"]
+    if kernel is not None:
+        return None if _state["mode"] == "0" else kernel  # type: ignore[return-value]
+    m = mode()
+    if m == "1" or (m == "auto" and _state["spent_s"] >= AUTO_AFTER_S and cached()):  # type: ignore[operator]
+        return load()
+    return None
+
+
+def for_batch(rows: int) -> ModuleType | None:
+    """The kernel for an ``ik_batch`` of ``rows`` targets, loading it when the policy says so."""
+    if _state["kernel"] is None and rows >= AUTO_BATCH_ROWS and mode() == "auto" and cached():
+        return load()
+    return for_solve()
+
+
+def note_python_time(t0: float) -> None:
+    """Count the wall time since ``t0`` (``time.perf_counter()``) as pure-Python IK work (but not the
+    process's first solve, which carries one-off imports)."""
+    _state["solves"] += 1  # type: ignore[operator]
+    if _state["solves"] > 1:  # type: ignore[operator]
+        _state["spent_s"] += time.perf_counter() - t0  # type: ignore[operator]
+
+
+def warm() -> float:
+    """Compile (or load) every kernel entry IK and FK use, on the shipped kinds of chains; seconds taken."""
+    import numpy as np
+
+    import robokin
+    from robokin.spec import ArmSpec, Convention, JointSpec, JointType
+
+    t0 = time.perf_counter()
+    if load() is None:
+        raise SystemExit(f"robokin: the compiled kernel is unavailable: {why_not()}")
+    before = mode()
+    set_mode("1")
+    try:
+        half_pi = 1.5707963267948966
+        arms = {  # a spherical-wrist 6R (Puma-like) and a waist + planar 4R: every kernel entry between them
+            "6R": [(0.0, half_pi, 0.3), (0.4, 0.0, 0.0), (0.0, half_pi, 0.0), (0.0, -half_pi, 0.4),
+                   (0.0, half_pi, 0.0), (0.0, 0.0, 0.1)],
+            "4R": [(0.0, -half_pi, 0.08), (0.13, 0.0, 0.0), (0.12, 0.0, 0.0), (0.13, 0.0, 0.0)],
+        }
+        for name, rows in arms.items():
+            joints = tuple(JointSpec(name=f"j{i}", type=JointType.REVOLUTE, a_m=a, alpha_rad=al, d_m=d,
+                                     theta_rad=0.0, limits=(-3.0, 3.0)) for i, (a, al, d) in enumerate(rows))
+            arm = robokin.Arm(ArmSpec(name=name, convention=Convention.STANDARD, joints=joints))
+            T = arm.fk(arm.ik_seed + 0.2)
+            arm.fk(np.stack([arm.ik_seed] * 2))
+            for target in (T, T[:3, 3]):
+                arm.ik(target)
+                arm.ik(target, all_solutions=True, max_searches=2)
+                arm.ik_batch(np.stack([target] * 2), threads=1)
+    finally:
+        set_mode(before)
+    return time.perf_counter() - t0
+
+
+if __name__ == "__main__":  # run the package's own instance of this module (runpy made a second one)
+    from robokin.ik import compiled as _module
+
+    print(f"robokin: compiled kernel ready ({_module.warm():.1f} s)")
