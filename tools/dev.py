@@ -44,6 +44,8 @@ def ensure_venv(extras: str = "test") -> None:
     subprocess.run([str(PY), "-m", "pip", "install", "-q", "--upgrade", "pip"], check=True)
     target = f".[{extras}]" if extras else "."
     subprocess.run([str(PY), "-m", "pip", "install", "-q", "-e", target], check=True, cwd=ROOT)
+    _say("compiling the IK kernel once (numba caches it beside the sources; a minute or two)")
+    subprocess.run([str(PY), "-m", "robokin.ik.compiled"], check=False, cwd=ROOT)
     STAMP.write_text(digest)
 
 
