@@ -38,6 +38,10 @@ from drivers.errors import (
 )
 from drivers.port import URLPortHandler
 
+_PKT_ID, _PKT_ERROR = 4, 8
+"""Where a Protocol 2.0 status packet (as the SDK's rxPacket returns it) holds its id and error byte; the
+data follows the error byte."""
+
 SCAN_BAUDRATES = (1_000_000, 57600, 115200, 2_000_000, 3_000_000, 4_000_000, 9600)
 """Baud rates ``scan(all_baudrates=True)`` tries, most common first (4.5 Mbps: not settable via the SDK)."""
 
@@ -353,9 +357,11 @@ class DynamixelBus:
         """One SYNC_READ (or FAST_SYNC_READ) of ``register`` → {id: value}. Protocol 2.0 only. ``retries``
         overrides the bus's (a control loop reads again next cycle instead).
 
-        Sent with the SDK's ``syncReadTx`` and received with its ``readRx`` per servo (or ``fastSyncReadRx``),
-        rather than through ``GroupSyncRead``, which drops each servo's error byte: a hardware alert raised
-        mid-loop must not go unseen. Every reply is collected before the first failure is raised."""
+        Sent with the SDK's ``syncReadTx``; the status packets are parsed by the SDK's ``rxPacket`` in the
+        order they arrive (or ``fastSyncReadRx``), rather than through ``GroupSyncRead``, which drops each
+        servo's error byte (a hardware alert raised mid-loop must not go unseen), or ``readRx`` per id, which
+        throws away every later servo's reply while it waits for a lost one. Every reply is collected before
+        the first failure is raised."""
         ids = list(ids)
         if self.protocol != 2:
             raise DriverError("sync read needs Protocol 2.0; use bulk_read or read on Protocol 1.0")
@@ -392,17 +398,61 @@ class DynamixelBus:
                     if block[0]:
                         failures.append((sid, sdk.COMM_SUCCESS, block[0]))
             else:
+                replies, result = self._status_packets(port, ids, size)
                 for sid in ids:
-                    data, result, error = self._ph.readRx(port, sid, size)
-                    if result == sdk.COMM_SUCCESS:
+                    if sid in replies:
+                        error, data = replies[sid]
                         out[sid] = decode(data)
-                    if result != sdk.COMM_SUCCESS or error:
-                        failures.append((sid, result, error))
+                        if error:
+                            failures.append((sid, sdk.COMM_SUCCESS, error))
+                    else:  # lost: the wait ended on a timeout or corrupt bytes, or a later servo answered
+                        failures.append((sid, sdk.COMM_RX_TIMEOUT if result == sdk.COMM_SUCCESS else result, 0))
             for sid, result, error in failures:
                 self._check(result, error, sid, "fast sync read" if fast else "sync read", name)
             return out
 
         return self._retry(once, retries=retries)
+
+    def _status_packets(self, port, ids: list[int], size: int, timeout_ms: float | None = None
+                        ) -> tuple[dict[int, tuple[int, list[int]]], int]:
+        """Status packets after a sync read, parsed by the SDK as they arrive: ({id: (error byte, data)}, the
+        result that ended the wait). Stops when every id has answered, when the last in ``ids`` has (servos
+        answer in list order, so any still missing was lost), or when the packet timeout (``timeout_ms``,
+        default the SDK's) is up."""
+        if timeout_ms is not None:
+            port.setPacketTimeoutMillis(timeout_ms)
+        want = set(ids)
+        replies: dict[int, tuple[int, list[int]]] = {}
+        result = sdk.COMM_RX_TIMEOUT
+        while want - replies.keys():
+            rx, result = self._ph.rxPacket(port, False)
+            if result == sdk.COMM_SUCCESS:
+                sid = rx[_PKT_ID]
+                if sid in want:
+                    replies[sid] = (rx[_PKT_ERROR], rx[_PKT_ERROR + 1:_PKT_ERROR + 1 + size])
+                if sid == ids[-1]:
+                    break  # servos answer in list order: the last has spoken, so any still missing was lost
+            elif result == sdk.COMM_RX_TIMEOUT or port.isPacketTimeout():
+                break  # (a corrupt packet: read on while time is left)
+        return replies, result
+
+    def read_positions_for_control(self, ids: Iterable[int], timeout_ms: float) -> dict[int, int]:
+        """Present Position of the servos that answer one SYNC_READ within ``timeout_ms`` → {id: ticks}; a
+        servo whose reply is lost or corrupt is just absent (a control loop reads again next cycle and keeps
+        count). A hardware alert still raises :class:`HardwareAlertError`. Protocol 2.0 only."""
+        ids = list(ids)
+        spec = self._spec(ids[0], Register.PRESENT_POSITION)
+        port = self._require()
+        result = self._ph.syncReadTx(port, spec.address, spec.size, ids, len(ids), False)
+        if result != sdk.COMM_SUCCESS:
+            raise CommunicationError(f"sync read of present_position: {self._ph.getTxRxResult(result)}")
+        replies, _ = self._status_packets(port, ids, spec.size, timeout_ms)
+        out = {}
+        for sid, (error, data) in replies.items():
+            if error & 0x80:
+                self._check(sdk.COMM_SUCCESS, error, sid, "sync read", spec.register.value)
+            out[sid] = int.from_bytes(bytes(data), "little", signed=spec.signed)
+        return out
 
     def bulk_read(self, items: Iterable[tuple[int, Register | str]]) -> dict[tuple[int, Register], int]:
         """One BULK_READ of possibly different registers on different servos → {(id, register): value}.

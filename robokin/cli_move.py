@@ -44,7 +44,7 @@ def _r(v: float) -> float:
 def _session(args: argparse.Namespace) -> ArmSession:
     if args.sim and args.port:
         raise MoveCliError("give either --port PATH or --sim, not both", 2)
-    if args.remote or args.connect:
+    if getattr(args, "remote", None) or getattr(args, "connect", None):
         from robokin.cli_remote import remote_session
 
         return remote_session(args)  # type: ignore[return-value]  # the session API, served over Zenoh

@@ -46,7 +46,7 @@ from robokin.monitor import FollowingMonitor
 from robokin.planning import Trajectory, concat, into_limits, joint_move, linear_move, min_duration_s
 from robokin.servo_check import CheckReport, check_servos
 from robokin.servos import bus_settings, joint_limits, joint_mappings
-from robokin.streaming import PlanClock
+from robokin.streaming import PlanClock, StreamStep
 
 __all__ = ["ArmSession", "MotionError", "MoveInterruptedError", "MoveReport", "TorqueRefusedError", "bus_settings",
            "connect", "joint_limits", "joint_mappings"]
@@ -59,9 +59,12 @@ DEFAULT_RATE_HZ = 100.0
 DEFAULT_TOLERANCE_M = 0.002
 SETTLE_TICKS = 2
 """A joint within this many ticks of its goal has arrived (servos dither by ±1 tick)."""
-MISSED_READS = 3
-"""A servo that misses this many read-backs in a row mid-move has stopped answering (one miss is read again next
-cycle: a loaded host or a noisy cable loses a status packet now and then)."""
+MISSED_READS = 10
+"""A servo that misses this many read-backs in a row mid-move has stopped answering (a miss is read again next
+cycle: a loaded host or a noisy cable loses a status packet now and then; 10 cycles are 0.1 s at 100 Hz)."""
+READ_BUDGET = 0.8
+"""Mid-move, a read-back waits at most this fraction of a cycle for the servos' replies (a lost reply must not
+turn into a stall)."""
 LIMIT_TOLERANCE_TICKS = 1
 """A joint this close outside its configured limits (rounding of ticks) counts as inside."""
 
@@ -119,6 +122,23 @@ class _Fault:
     message: str
     servo_id: int | None = None
     hold_ticks: int | None = None
+
+
+@dataclass
+class _Stream:
+    """The state of one streamed move: its plan clock and monitor, the start, what was sent, and how it went."""
+
+    clock: PlanClock
+    monitor: FollowingMonitor
+    q0: np.ndarray
+    sent: list[np.ndarray] = field(default_factory=list)
+    fault: _Fault | None = None
+    missed: dict[int, int] = field(default_factory=dict)
+    """Consecutive read-backs each servo has missed."""
+    last_ticks: dict[int, int] = field(default_factory=dict)
+    stalls: int = 0
+    max_cycle_s: float = 0.0
+    t_sent: float = 0.0
 
 
 class ArmSession:
@@ -366,81 +386,92 @@ class ArmSession:
     def _follow(self, traj: Trajectory, target: np.ndarray, tolerance_m: float, rate_hz: float,
                 progress: Callable[[float], None] | None, t_start: float) -> MoveReport:
         self._torque_on(strict=False)
-        period = 1.0 / rate_hz
-        clock = PlanClock(traj, self.a_max, period)
-        monitor = FollowingMonitor.for_joints([m.prismatic for m in self.mappings])
-        q0 = traj.q[0]
-        sent: list[np.ndarray] = []
-        fault: _Fault | None = None
-        misses = [0]
-        stalls, max_cycle = 0, 0.0
-        t_first = t_sent = time.perf_counter()
-        first_motion = t_first - t_start
+        st = _Stream(PlanClock(traj, self.a_max, 1.0 / rate_hz),
+                     FollowingMonitor.for_joints([m.prismatic for m in self.mappings]), traj.q[0])
+        t_first = st.t_sent = time.perf_counter()
         while True:
-            if sent:
-                wait = t_sent + period - time.perf_counter()
-                if wait > 0:
-                    time.sleep(wait)
-            # the plan advances by the time since the last goal went out, measured when this one is computed
-            dt = time.perf_counter() - t_sent if sent else 0.0
-            if self._stop_request.is_set() and not clock.stopping:
-                clock.stop()
-            step = clock.step(dt)
-            goals = self._goal_ticks(step.q, q0)
-            if fault is not None and fault.servo_id is not None:  # that servo is gone, or holds where it stuck
-                del goals[fault.servo_id]
-                if fault.hold_ticks is not None:
-                    goals[fault.servo_id] = fault.hold_ticks
-            self._write_goals(goals)
-            t_now = time.perf_counter()
-            cycle = t_now - t_sent if sent else 0.0
-            if cycle > clock.stall_s:  # this goal went out late: the servos stood at the last one meanwhile
-                clock.pause()
-                stalls += 1
-            max_cycle, t_sent = max(max_cycle, cycle), t_now
-            sent.append(step.q)
-            monitor.sent(step.q)
-            if fault is None:
-                fault = self._watch(monitor, misses)
-                if fault is not None:
-                    clock.stop()
+            step = self._cycle(st)
             if progress is not None:
-                progress(step.tau_s / max(clock.duration_s, 1e-9))
+                progress(step.tau_s / max(st.clock.duration_s, 1e-9))
             if step.done:
                 break
-        if fault is not None:
-            raise MotionError(fault.message, self.last_joints)
-        if clock.stopping:
-            q_hold = self._settle(sent[-1], q0)
+        if st.fault is not None:
+            raise MotionError(st.fault.message, self.last_joints)
+        if st.clock.stopping:
+            q_hold = self._settle(st.sent[-1], st.q0)
             p_mm = np.round(self.arm.fk(q_hold)[:3, 3] * 1000, 1).tolist()
             raise MoveInterruptedError(f"interrupted: the arm decelerated and holds at {p_mm} mm (torque on)", q_hold)
-        elapsed = t_sent - t_first
-        q_read = self._settle(traj.q[-1], q0)
+        elapsed = st.t_sent - t_first
+        q_read = self._settle(traj.q[-1], st.q0)
         if self._stop_request.is_set():
             raise MoveInterruptedError("interrupted while settling: the arm holds its goal (torque on)", q_read)
         a = arrival(self.arm, q_read, target, tolerance_m)
+        n = len(st.sent)
         return MoveReport(reached=a.reached, joints=q_read, position_m=a.position_m, error_m=a.error_m,
-                          duration_s=time.perf_counter() - t_start, target_m=a.target_m, cycles=len(sent),
-                          achieved_rate_hz=(len(sent) - 1) / elapsed if elapsed > 0 else 0.0, rate_hz=rate_hz,
-                          first_motion_s=first_motion, orientation_error_rad=a.orientation_error_rad,
-                          stalls=stalls, max_cycle_s=max_cycle, goal_joints=traj.q[-1].copy(),
-                          max_following_error=monitor.max_lag.copy(),
-                          goals=sent)
+                          duration_s=time.perf_counter() - t_start, target_m=a.target_m, cycles=n,
+                          achieved_rate_hz=(n - 1) / elapsed if elapsed > 0 else 0.0, rate_hz=rate_hz,
+                          first_motion_s=t_first - t_start, orientation_error_rad=a.orientation_error_rad,
+                          stalls=st.stalls, max_cycle_s=st.max_cycle_s, goal_joints=traj.q[-1].copy(),
+                          max_following_error=st.monitor.max_lag.copy(), goals=st.sent)
 
-    def _watch(self, monitor: FollowingMonitor, misses: list[int]) -> _Fault | None:
+    def _cycle(self, st: _Stream) -> StreamStep:
+        """One streaming cycle: wait for the period, advance the plan by the time since the last goal went out
+        (measured when this one is computed), send the goal, read back, and stop the plan on a fault."""
+        period = st.clock.period_s
+        if st.sent:
+            wait = st.t_sent + period - time.perf_counter()
+            if wait > 0:
+                time.sleep(wait)
+        dt = time.perf_counter() - st.t_sent if st.sent else 0.0
+        if self._stop_request.is_set() and not st.clock.stopping:
+            st.clock.stop()
+        step = st.clock.step(dt)
+        goals = self._goal_ticks(step.q, st.q0)
+        if st.fault is not None and st.fault.servo_id is not None:  # that servo is gone, or holds where it stuck
+            del goals[st.fault.servo_id]
+            if st.fault.hold_ticks is not None:
+                goals[st.fault.servo_id] = st.fault.hold_ticks
+        self._write_goals(goals)
+        t_now = time.perf_counter()
+        cycle = t_now - st.t_sent if st.sent else 0.0
+        if cycle > st.clock.stall_s:  # this goal went out late: the servos stood at the last one meanwhile
+            st.clock.pause()
+            st.stalls += 1
+        st.max_cycle_s, st.t_sent = max(st.max_cycle_s, cycle), t_now
+        st.sent.append(step.q)
+        st.monitor.sent(step.q)
+        if st.fault is None:
+            st.fault = self._watch(st)
+            if st.fault is not None:
+                st.clock.stop()
+        return step
+
+    def _read_back(self, period_s: float) -> dict[int, int]:
+        """Present ticks of the servos that answer within the cycle's read budget (absent: missed)."""
+        if self.bus.protocol == 2:
+            return self.bus.read_positions_for_control(self.ids, timeout_ms=max(2.0, READ_BUDGET * period_s * 1e3))
+        out = {}
+        for sid in self.ids:
+            with contextlib.suppress(NoReplyError, CorruptReplyError):
+                out[sid] = self.bus.read(sid, Register.PRESENT_POSITION, retries=0)
+        return out
+
+    def _watch(self, st: _Stream) -> _Fault | None:
         """Read back once (no retry: the next cycle reads again); a fault — a servo silent for
         :data:`MISSED_READS` cycles in a row or alerting, a joint that does not follow — or None."""
         try:
-            ticks = self.read_ticks(retries=0)
-            misses[0] = 0
-        except (NoReplyError, CorruptReplyError) as exc:
-            misses[0] += 1
-            if misses[0] < MISSED_READS:
-                return None
-            return self._comm_fault(exc)
+            ticks = self._read_back(st.clock.period_s)
         except (CommunicationError, HardwareAlertError) as exc:
             return self._comm_fault(exc)
-        return self._follow_error(monitor, ticks)
+        for sid in self.ids:
+            st.missed[sid] = 0 if sid in ticks else st.missed.get(sid, 0) + 1
+            if st.missed[sid] >= MISSED_READS:
+                return self._comm_fault(NoReplyError(f"servo {sid}: no status packet in {MISSED_READS} read-backs "
+                                                     "in a row", sid, "present_position"))
+        st.last_ticks.update(ticks)
+        if len(st.last_ticks) < len(self.ids):
+            return None  # not every servo has been read yet
+        return self._follow_error(st.monitor, dict(st.last_ticks))
 
     def _comm_fault(self, exc: DriverError) -> _Fault:
         sid = getattr(exc, "servo_id", None)
