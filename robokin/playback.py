@@ -1,0 +1,314 @@
+"""Keyframes → one smooth trajectory inside the joint limits (SI: rad, m, s). No ports, no ticks.
+
+The keyframes are joined by clamped cubic splines (``scipy.interpolate.CubicSpline``, zero velocity at the
+ends): C2 — position, velocity and acceleration continuous — through every keyframe, so the arm passes
+keyframes without stopping. A keyframe with a ``hold`` ends one spline and starts the next after resting.
+
+Timing: keyframes with ``t`` keep their times (scaled by the speed factor) and the plan is refused, saying
+by how much, if that breaks a limit. Without times, every segment's duration is fitted to the limits — a few
+rounds of stretching segments that break them and shrinking those far inside — and the whole time axis is
+then scaled so the worst point sits exactly at its limit.
+
+Verification is exact, not sampled: on every spline interval the acceleration is linear (its extremes are at
+the ends), the velocity quadratic (extremes at the ends or at the vertex) and the position cubic (extremes at
+the ends or where the velocity is zero), so the maxima below hold for the continuous trajectory, and a
+sampled stream of it (finite differences average the derivatives) stays inside them too.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from robokin.arm import Arm
+from robokin.motion import KeyframeSI
+from robokin.planning import PlanningError, Trajectory, min_duration_s
+from robokin.transforms import pose_from_xyz_rpy
+
+MIN_SEGMENT_S = 0.05
+"""Shortest time between two keyframes."""
+FIT_ROUNDS = 40
+
+
+@dataclass(frozen=True)
+class Piece:
+    """A clamped cubic spline on [t0_s, t1_s] (absolute times), or a hold at ``q_hold``."""
+
+    t0_s: float
+    t1_s: float
+    spline: CubicSpline | None = None
+    q_hold: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Extremes:
+    """Exact per-interval maxima of a spline: |v| and |a| (m, n) and position min/max (m, n)."""
+
+    v_abs: np.ndarray
+    a_abs: np.ndarray
+    q_min: np.ndarray
+    q_max: np.ndarray
+
+
+@dataclass(frozen=True)
+class MotionPlan:
+    """The trajectory through ``key_q`` (K, n): keyframe ``i`` is reached at ``arrive_s[i]`` and left at
+    ``depart_s[i]`` (later only with a hold). Ratios are the largest |v|/v_max and |a|/a_max anywhere."""
+
+    pieces: tuple[Piece, ...]
+    names: tuple[str, ...]
+    key_q: np.ndarray
+    arrive_s: np.ndarray
+    depart_s: np.ndarray
+    velocity_ratio: float
+    acceleration_ratio: float
+    speed: float
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.pieces[-1].t1_s) if self.pieces else 0.0
+
+    def evaluate(self, t_s: np.ndarray, nu: int = 0) -> np.ndarray:
+        """Position (nu=0), velocity (1) or acceleration (2) at times ``t_s`` (clipped to the plan), (N, n)."""
+        return evaluate_pieces(self.pieces, t_s, nu, self.key_q.shape[1])
+
+    def trajectory(self, rate_hz: float) -> Trajectory:
+        """Waypoints every 1/rate_hz s, plus every keyframe's own time (so the stream passes it exactly)."""
+        T = self.duration_s
+        keys = np.unique(np.concatenate([self.arrive_s, self.depart_s, [0.0, T]]))
+        grid = np.arange(0.0, T, 1.0 / rate_hz)
+        near = np.min(np.abs(grid[:, None] - keys[None, :]), axis=1) < 0.3 / rate_hz
+        t = np.unique(np.concatenate([grid[~near], keys]))
+        q = self.evaluate(t)
+        for i, ta in enumerate(self.arrive_s):  # exactly the keyframe's joints at its time
+            q[np.searchsorted(t, ta)] = self.key_q[i]
+        return Trajectory(t, q)
+
+
+def evaluate_pieces(pieces: tuple[Piece, ...] | list[Piece], t_s: np.ndarray, nu: int, n: int) -> np.ndarray:
+    """Position (nu=0), velocity (1) or acceleration (2) of consecutive pieces at times ``t_s``, (N, n)."""
+    t = np.clip(np.atleast_1d(np.asarray(t_s, dtype=float)), 0.0, pieces[-1].t1_s if pieces else 0.0)
+    out = np.zeros((len(t), n))
+    done = np.zeros(len(t), dtype=bool)
+    for p in pieces:
+        m = (t >= p.t0_s) & (t <= p.t1_s) & ~done
+        if not np.any(m):
+            continue
+        if p.spline is not None:
+            out[m] = p.spline(t[m], nu)
+        elif nu == 0:
+            out[m] = p.q_hold
+        done |= m
+    return out
+
+
+def timed_pieces(key_q: np.ndarray, arrive_s: np.ndarray, hold_s: np.ndarray) -> list[Piece]:
+    """The splines (and holds) through keyframes reached at ``arrive_s`` (any units: no limits involved)."""
+    key_q = np.atleast_2d(np.asarray(key_q, dtype=float))
+    hold_s = np.asarray(hold_s, dtype=float)
+    if len(key_q) == 1:
+        return [Piece(0.0, float(hold_s[0]), q_hold=key_q[0])]
+    d = np.diff(arrive_s) - hold_s[:-1]
+    if np.any(d <= 0):
+        raise PlanningError("keyframe times must increase (after each hold)")
+    return _build(key_q, d, hold_s)[0]
+
+
+def resolve_keyframes(arm: Arm, keyframes: list[KeyframeSI], q_start: np.ndarray) -> np.ndarray:
+    """Joint values (K, n) of every keyframe; an ``xyz`` keyframe is solved by IK from the previous keyframe's
+    joints (the first from ``q_start``, where the arm is), nearest solution."""
+    out = []
+    q_prev = np.clip(np.asarray(q_start, dtype=float), arm.lower, arm.upper)
+    for k in keyframes:
+        if k.q is not None:
+            q = np.asarray(k.q, dtype=float)
+        else:
+            target = k.xyz_m if k.rpy_rad is None else pose_from_xyz_rpy(k.xyz_m, k.rpy_rad)
+            res = arm.ik(target, q0=q_prev)
+            if not res.success:
+                raise PlanningError(f"keyframe {k.name!r}: no joint values put the tool at "
+                                    f"{np.round(np.asarray(k.xyz_m) * 1000, 3).tolist()} mm ({res.reason})")
+            q = res.q
+        out.append(q)
+        q_prev = q
+    return np.array(out)
+
+
+def spline_extremes(s: CubicSpline) -> Extremes:
+    """Exact maxima of |velocity| and |acceleration| and the position range on every interval of ``s``."""
+    c = s.c  # (4, m, n): q = c0·x³ + c1·x² + c2·x + c3 on [0, h]
+    h = np.diff(s.x)[:, None]
+    c0, c1, c2, c3 = c
+    a_abs = np.maximum(np.abs(2 * c1), np.abs(6 * c0 * h + 2 * c1))
+    v0, v1 = np.abs(c2), np.abs(3 * c0 * h * h + 2 * c1 * h + c2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xv = np.where(c0 != 0, -c1 / (3 * c0), -1.0)
+    inside = (xv > 0) & (xv < h)
+    v_abs = np.maximum(np.maximum(v0, v1), np.where(inside, np.abs(3 * c0 * xv ** 2 + 2 * c1 * xv + c2), 0.0))
+    q0, q1 = c3, ((c0 * h + c1) * h + c2) * h + c3
+    q_min, q_max = np.minimum(q0, q1), np.maximum(q0, q1)
+    # position extremes where the velocity is zero: 3c0 x² + 2c1 x + c2 = 0
+    A, B, C = 3 * c0, 2 * c1, c2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        disc = B * B - 4 * A * C
+        sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
+        roots = [np.where(A != 0, (-B + sq) / (2 * A), np.where(B != 0, -C / B, np.nan)),
+                 np.where(A != 0, (-B - sq) / (2 * A), np.nan)]
+    for x in roots:
+        ok = np.isfinite(x) & (x > 0) & (x < h)
+        qx = np.where(ok, ((c0 * x + c1) * x + c2) * x + c3, q0)
+        q_min, q_max = np.minimum(q_min, qx), np.maximum(q_max, qx)
+    return Extremes(v_abs, a_abs, q_min, q_max)
+
+
+def _groups(holds: np.ndarray) -> list[tuple[int, int]]:
+    """Runs of keyframes joined without stopping: a hold on an interior keyframe ends one run."""
+    K = len(holds)
+    cuts = [0] + [i for i in range(1, K - 1) if holds[i] > 0] + [K - 1]
+    return [(a, b) for a, b in zip(cuts[:-1], cuts[1:])]
+
+
+def _build(key_q: np.ndarray, d: np.ndarray, holds: np.ndarray) -> tuple[list[Piece], np.ndarray, np.ndarray]:
+    """Pieces for segment durations ``d`` (K-1,) and holds (K,); (pieces, arrive_s, depart_s)."""
+    K = len(key_q)
+    arrive, depart = np.zeros(K), np.zeros(K)
+    t = 0.0
+    for i in range(K):
+        arrive[i] = t
+        depart[i] = t + holds[i]
+        t = depart[i] + (d[i] if i < K - 1 else 0.0)
+    pieces: list[Piece] = []
+    if holds[0] > 0:
+        pieces.append(Piece(0.0, depart[0], q_hold=key_q[0]))
+    for a, b in _groups(holds):
+        x = np.concatenate([[depart[a]], arrive[a + 1:b + 1]])
+        pieces.append(Piece(float(x[0]), float(x[-1]), spline=CubicSpline(x, key_q[a:b + 1], bc_type="clamped")))
+        if holds[b] > 0:
+            pieces.append(Piece(arrive[b], depart[b], q_hold=key_q[b]))
+    return pieces, arrive, depart
+
+
+def _segment_ratios(pieces: list[Piece], v_max: np.ndarray, a_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per keyframe-to-keyframe segment: (max |v|/v_max, max |a|/a_max) over its joints."""
+    rv, ra = [], []
+    for p in pieces:
+        if p.spline is not None:
+            e = spline_extremes(p.spline)
+            rv.extend(np.max(e.v_abs / v_max, axis=1))
+            ra.extend(np.max(e.a_abs / a_max, axis=1))
+    return np.array(rv), np.array(ra)
+
+
+def _nominal(key_q: np.ndarray, v_max: np.ndarray, a_max: np.ndarray) -> np.ndarray:
+    return np.array([max(min_duration_s(b - a, v_max, a_max), MIN_SEGMENT_S) for a, b in zip(key_q[:-1], key_q[1:])])
+
+
+def _fit_durations(key_q: np.ndarray, holds: np.ndarray, v_max: np.ndarray, a_max: np.ndarray) -> np.ndarray:
+    """Segment durations that put the spline at its limits: rounds of local stretching, then one uniform scale."""
+    d = _nominal(key_q, v_max, a_max)
+    for _ in range(FIT_ROUNDS):
+        pieces, _, _ = _build(key_q, d, holds)
+        rv, ra = _segment_ratios(pieces, v_max, a_max)
+        r = np.maximum(rv, np.sqrt(ra))
+        if np.all((r <= 1.0) & (r >= 0.95)):
+            break
+        d = np.maximum(d * np.clip(r, 0.5, 2.0) ** 0.7, MIN_SEGMENT_S)
+    pieces, _, _ = _build(key_q, d, holds)
+    rv, ra = _segment_ratios(pieces, v_max, a_max)
+    worst = float(max(np.max(rv), math.sqrt(float(np.max(ra))), 1e-12))
+    return np.maximum(d * worst * (1 + 1e-9), MIN_SEGMENT_S)
+
+
+def _timed_durations(key_q: np.ndarray, t: list[float | None], holds: np.ndarray, v_max: np.ndarray,
+                     a_max: np.ndarray) -> np.ndarray:
+    """Segment durations from keyframe times; keyframes without a time share their run's time in proportion
+    to the limits' nominal durations (after the last timed keyframe: the nominal durations)."""
+    K = len(key_q)
+    nominal = _nominal(key_q, v_max, a_max)
+    fixed = [0] + [i for i in range(1, K) if t[i] is not None]
+    t0 = t[0] if t[0] is not None else 0.0
+    arrive = {0: 0.0} | {i: float(t[i]) - t0 for i in fixed[1:]}  # type: ignore[arg-type]
+    d = nominal.copy()
+    for a, b in zip(fixed[:-1], fixed[1:]):
+        span = arrive[b] - arrive[a] - float(np.sum(holds[a:b]))
+        if span <= 0:
+            raise PlanningError(f"keyframe {b} is timed before the holds before it end")
+        d[a:b] = nominal[a:b] * span / float(np.sum(nominal[a:b]))
+    return d
+
+
+def plan_motion(arm: Arm, names: list[str], key_q: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, *,
+                t_s: list[float | None] | None = None, hold_s: list[float] | None = None, speed: float = 1.0
+                ) -> MotionPlan:
+    """Plan the trajectory through keyframes ``key_q`` (K, n), rad / m; see the module docstring.
+
+    Raises :class:`PlanningError` before anything moves if a keyframe or the spline between keyframes leaves
+    the joint limits, or the keyframes' times (at ``speed``) break a velocity or acceleration limit."""
+    key_q = np.atleast_2d(np.asarray(key_q, dtype=float))
+    K = len(key_q)
+    if K < 1 or len(names) != K:
+        raise PlanningError("a motion needs at least one keyframe (and one name per keyframe)")
+    if not speed > 0:
+        raise PlanningError(f"the speed factor must be > 0, got {speed}")
+    t = list(t_s) if t_s is not None else [None] * K
+    holds = np.array(hold_s if hold_s is not None else [0.0] * K, dtype=float)
+    if K == 1:
+        pieces = [Piece(0.0, holds[0] / speed, q_hold=key_q[0])]
+        return MotionPlan(tuple(pieces), tuple(names), key_q, np.zeros(1), np.array([holds[0] / speed]), 0.0,
+                          0.0, speed)
+    timed = any(v is not None for v in t[1:])
+    d = (_timed_durations(key_q, t, holds, v_max, a_max) if timed else _fit_durations(key_q, holds, v_max, a_max))
+    pieces, arrive, depart = _build(key_q, d / speed, holds / speed)
+    _check_positions(arm, names, pieces, arrive)
+    rv, ra = _segment_ratios(pieces, v_max, a_max)
+    plan = MotionPlan(tuple(pieces), tuple(names), key_q, arrive, depart, float(np.max(rv)), float(np.max(ra)),
+                      speed)
+    _check_rates(arm, plan, pieces, v_max, a_max, timed)
+    return plan
+
+
+def _check_positions(arm: Arm, names: list[str], pieces: list[Piece], arrive: np.ndarray) -> None:
+    for p in pieces:
+        if p.spline is None:
+            continue
+        e = spline_extremes(p.spline)
+        low = e.q_min < arm.lower - 1e-9
+        high = e.q_max > arm.upper + 1e-9
+        if np.any(low | high):
+            seg, j = (int(v[0]) for v in np.nonzero(low | high))
+            i0 = int(np.searchsorted(arrive, p.spline.x[seg] + 1e-12, side="right")) - 1
+            val = e.q_min[seg, j] if low[seg, j] else e.q_max[seg, j]
+            rev = arm.spec.joints[j].is_revolute
+            shown = f"{math.degrees(val):.4g} deg" if rev else f"{val * 1000:.4g} mm"
+            raise PlanningError(f"the path from keyframe {names[i0]!r} to {names[min(i0 + 1, len(names) - 1)]!r} "
+                                f"swings joint {arm.joint_names[j]!r} to {shown}, outside its limits; add a "
+                                "keyframe between them or move them away from the limit")
+
+
+def _check_rates(arm: Arm, plan: MotionPlan, pieces: list[Piece], v_max: np.ndarray, a_max: np.ndarray,
+                 timed: bool) -> None:
+    rv, ra = plan.velocity_ratio, plan.acceleration_ratio
+    worst = max(rv, math.sqrt(ra))
+    if worst <= 1.0 + 1e-6:
+        return
+    kind, over = ("velocity", rv) if rv >= math.sqrt(ra) else ("acceleration", ra)
+    j = _worst_joint(pieces, v_max if kind == "velocity" else a_max, kind)
+    fastest = plan.speed / worst
+    what = "the keyframes' times" if timed else "the timing fitted to the limits"
+    raise PlanningError(f"{what} at speed {plan.speed:g} would exceed joint {arm.joint_names[j]!r}'s {kind} "
+                        f"limit by {100 * (over - 1):.0f} %; the fastest that keeps every limit is speed "
+                        f"{math.floor(fastest * 1000) / 1000:g}")
+
+
+def _worst_joint(pieces: list[Piece], lim: np.ndarray, kind: str) -> int:
+    best, arg = -1.0, 0
+    for p in pieces:
+        if p.spline is not None:
+            e = spline_extremes(p.spline)
+            r = np.max((e.v_abs if kind == "velocity" else e.a_abs) / lim, axis=0)
+            if r.max() > best:
+                best, arg = float(r.max()), int(np.argmax(r))
+    return arg
