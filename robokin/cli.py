@@ -21,6 +21,7 @@ from robokin import __version__
 from robokin.arm import Arm, load_arm
 from robokin.cli_bus import BusCliError, add_bus_verbs, exit_code
 from robokin.cli_move import MoveCliError, add_move_verbs
+from robokin.cli_teach import add_teach_verbs
 from robokin.console import console
 from robokin.errors import ConfigError, JointValueError, RobokinError, TargetError
 from robokin.ik.result import IKOptions, Solver
@@ -333,6 +334,7 @@ def build_parser() -> _Parser:
     i.set_defaults(func=cmd_ik)
     add_move_verbs(sub)
     add_bus_verbs(sub)
+    add_teach_verbs(sub)
     return p
 
 

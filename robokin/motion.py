@@ -131,15 +131,15 @@ class Motion:
 
     def check_arm(self, arm: Arm) -> None:
         """Refuse a motion for another arm, joint vectors of the wrong length or outside the limits."""
-        ctx = _Ctx(self.path)
+        ctx = _MotionCtx(self.path)
         if self.arm != arm.name:
             raise _fail(ctx, "arm", f"the motion was taught on {self.arm!r}, the config is {arm.name!r}")
         f = self.joint_factors(arm)
         for i, k in enumerate(self.keyframes):
             if k.joints is not None:
-                _check_q(ctx, arm, np.array(k.joints) * f, f"keyframes[{i}].joints", k.line, k.joints)
+                _check_q(ctx, arm, np.array(k.joints), f, f"keyframes[{i}].joints", k.line)
         for i, row in enumerate(self.samples_joints):
-            _check_q(ctx, arm, np.asarray(row) * f, f"samples.joints[{i}]", None, tuple(row))
+            _check_q(ctx, arm, np.asarray(row), f, f"samples.joints[{i}]", None)
 
     def keyframes_si(self, arm: Arm) -> list[KeyframeSI]:
         self.check_arm(arm)
@@ -154,14 +154,22 @@ class Motion:
         return self.samples_t.copy(), self.samples_joints * self.joint_factors(arm)
 
 
-def _fail(ctx: _Ctx, key: str, message: str, line: int | None = None) -> MotionFileError:
-    return MotionFileError(message, path=ctx.path, key=key or None, line=line)
+class _MotionCtx(_Ctx):
+    """The config reader's helpers (numbers, keys, enums) raising :class:`MotionFileError`."""
+
+    def fail(self, key: str, message: str, line: int | None = None) -> MotionFileError:
+        return MotionFileError(message, path=self.path, key=key or None, line=line)
 
 
-def _check_q(ctx: _Ctx, arm: Arm, q: np.ndarray, key: str, line: int | None, raw: tuple) -> None:
-    if len(q) != arm.dof:
-        raise _fail(ctx, key, f"expected {arm.dof} values ({', '.join(arm.joint_names)}), got {len(q)}",
-                          line)
+def _fail(ctx: _Ctx, key: str, message: str, line: int | None = None) -> ConfigError:
+    return ctx.fail(key, message, line)
+
+
+def _check_q(ctx: _Ctx, arm: Arm, raw: np.ndarray, f: np.ndarray, key: str, line: int | None) -> None:
+    """Joint values ``raw`` in file units (``f``: to SI) of the right count, inside the limits."""
+    if len(raw) != arm.dof:
+        raise _fail(ctx, key, f"expected {arm.dof} values ({', '.join(arm.joint_names)}), got {len(raw)}", line)
+    q = raw * f
     bad = np.flatnonzero((q < arm.lower - 1e-9) | (q > arm.upper + 1e-9))
     if len(bad):
         j = int(bad[0])
@@ -235,7 +243,7 @@ def _samples(ctx: _Ctx, raw: Any, line: int | None) -> tuple[np.ndarray, np.ndar
 
 def parse_motion(data: Any, path: str | None = None) -> Motion:
     """Validate a parsed YAML document (from :func:`robokin.yaml_lines.load_with_lines`) into a :class:`Motion`."""
-    ctx = _Ctx(path)
+    ctx = _MotionCtx(path)
     top = _as_mapping(ctx, data, "", getattr(data, "line", 1))
     _check_keys(ctx, top, TOP_KEYS, "")
     if "arm" not in top:
@@ -359,6 +367,7 @@ def write_atomic(path: str | Path, text: str) -> None:
     p = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent if str(p.parent) else ".")
     try:
+        os.chmod(tmp, 0o666 & ~_umask())
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
             fh.flush()
@@ -368,6 +377,12 @@ def write_atomic(path: str | Path, text: str) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def save_motion(path: str | Path, motion: Motion) -> None:

@@ -17,6 +17,7 @@ sampled stream of it (finite differences average the derivatives) stays inside t
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -168,7 +169,7 @@ def _groups(holds: np.ndarray) -> list[tuple[int, int]]:
     """Runs of keyframes joined without stopping: a hold on an interior keyframe ends one run."""
     K = len(holds)
     cuts = [0] + [i for i in range(1, K - 1) if holds[i] > 0] + [K - 1]
-    return [(a, b) for a, b in zip(cuts[:-1], cuts[1:])]
+    return [(a, b) for a, b in itertools.pairwise(cuts)]
 
 
 def _build(key_q: np.ndarray, d: np.ndarray, holds: np.ndarray) -> tuple[list[Piece], np.ndarray, np.ndarray]:
@@ -203,7 +204,7 @@ def _segment_ratios(pieces: list[Piece], v_max: np.ndarray, a_max: np.ndarray) -
 
 
 def _nominal(key_q: np.ndarray, v_max: np.ndarray, a_max: np.ndarray) -> np.ndarray:
-    return np.array([max(min_duration_s(b - a, v_max, a_max), MIN_SEGMENT_S) for a, b in zip(key_q[:-1], key_q[1:])])
+    return np.array([max(min_duration_s(b - a, v_max, a_max), MIN_SEGMENT_S) for a, b in itertools.pairwise(key_q)])
 
 
 def _fit_durations(key_q: np.ndarray, holds: np.ndarray, v_max: np.ndarray, a_max: np.ndarray) -> np.ndarray:
@@ -232,7 +233,7 @@ def _timed_durations(key_q: np.ndarray, t: list[float | None], holds: np.ndarray
     t0 = t[0] if t[0] is not None else 0.0
     arrive = {0: 0.0} | {i: float(t[i]) - t0 for i in fixed[1:]}  # type: ignore[arg-type]
     d = nominal.copy()
-    for a, b in zip(fixed[:-1], fixed[1:]):
+    for a, b in itertools.pairwise(fixed):
         span = arrive[b] - arrive[a] - float(np.sum(holds[a:b]))
         if span <= 0:
             raise PlanningError(f"keyframe {b} is timed before the holds before it end")
@@ -241,12 +242,13 @@ def _timed_durations(key_q: np.ndarray, t: list[float | None], holds: np.ndarray
 
 
 def plan_motion(arm: Arm, names: list[str], key_q: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, *,
-                t_s: list[float | None] | None = None, hold_s: list[float] | None = None, speed: float = 1.0
-                ) -> MotionPlan:
+                t_s: list[float | None] | None = None, hold_s: list[float] | None = None, speed: float = 1.0,
+                enforce: bool = True) -> MotionPlan:
     """Plan the trajectory through keyframes ``key_q`` (K, n), rad / m; see the module docstring.
 
     Raises :class:`PlanningError` before anything moves if a keyframe or the spline between keyframes leaves
-    the joint limits, or the keyframes' times (at ``speed``) break a velocity or acceleration limit."""
+    the joint limits, or the keyframes' times (at ``speed``) break a velocity or acceleration limit (unless
+    ``enforce`` is False: to draw a plan that breaks them)."""
     key_q = np.atleast_2d(np.asarray(key_q, dtype=float))
     K = len(key_q)
     if K < 1 or len(names) != K:
@@ -262,11 +264,13 @@ def plan_motion(arm: Arm, names: list[str], key_q: np.ndarray, v_max: np.ndarray
     timed = any(v is not None for v in t[1:])
     d = (_timed_durations(key_q, t, holds, v_max, a_max) if timed else _fit_durations(key_q, holds, v_max, a_max))
     pieces, arrive, depart = _build(key_q, d / speed, holds / speed)
-    _check_positions(arm, names, pieces, arrive)
+    if enforce:
+        _check_positions(arm, names, pieces, arrive)
     rv, ra = _segment_ratios(pieces, v_max, a_max)
     plan = MotionPlan(tuple(pieces), tuple(names), key_q, arrive, depart, float(np.max(rv)), float(np.max(ra)),
                       speed)
-    _check_rates(arm, plan, pieces, v_max, a_max, timed)
+    if enforce:
+        _check_rates(arm, plan, pieces, v_max, a_max, timed)
     return plan
 
 

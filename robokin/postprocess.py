@@ -14,12 +14,13 @@ ports, ticks or limits.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 
 import numpy as np
 from scipy.signal import savgol_filter
 
-DEFAULT_WINDOW_S = 0.2
+DEFAULT_WINDOW_S = 0.3
 """Savitzky–Golay window (s): long enough to average a 50 Hz capture's jitter, short next to a hand's motion."""
 
 
@@ -31,7 +32,7 @@ def smooth_samples(t_s: np.ndarray, q: np.ndarray, window_s: float = DEFAULT_WIN
     if len(t_s) < 3:
         return q.copy()
     dt = float(np.median(np.diff(t_s)))
-    n = int(round(window_s / dt)) | 1  # odd
+    n = round(window_s / dt) | 1  # odd
     n = min(n, len(t_s) if len(t_s) % 2 else len(t_s) - 1)
     if n <= polyorder:
         return q.copy()
@@ -52,7 +53,7 @@ def rdp(t_s: np.ndarray, points: np.ndarray, tolerance: float | np.ndarray, *, k
     tol = np.broadcast_to(np.asarray(tolerance, dtype=float), P.shape[1:])
     anchors = sorted({0, N - 1, *(keep or [])})
     kept = set(anchors)
-    stack = list(zip(anchors[:-1], anchors[1:]))
+    stack = list(itertools.pairwise(anchors))
     while stack:
         i, j = stack.pop()
         if j - i < 2:
@@ -75,10 +76,7 @@ def reduce_capture(t_s: np.ndarray, q: np.ndarray, tolerance: float | np.ndarray
     """Smooth a capture and reduce it to keyframes: (keyframe times (K,), keyframe joints (K, n), the smoothed
     samples (N, n)). With ``tool`` (joints (N, n) → tool points (N, 3)), ``tolerance`` is a tool distance."""
     qs = smooth_samples(t_s, q, window_s)
-    if tool is None:
-        idx = rdp(t_s, qs, tolerance)
-    else:
-        idx = rdp(t_s, tool(qs), tolerance, metric="euclid")
+    idx = rdp(t_s, qs, tolerance) if tool is None else rdp(t_s, tool(qs), tolerance, metric="euclid")
     t_rel = np.asarray(t_s, dtype=float) - float(t_s[0])
     return t_rel[idx], qs[idx], qs
 
@@ -98,8 +96,9 @@ def blend_curves(curve_a: Callable[[np.ndarray], np.ndarray], duration_a_s: floa
     ``duration_a_s - overlap_s``. Both are at rest at their ends and the weight is C2, so the result is
     continuous in position, velocity and acceleration wherever A and B are."""
     if not 0 < overlap_s <= min(duration_a_s, duration_b_s):
-        raise ValueError(f"the overlap must be > 0 and at most the shorter motion ({min(duration_a_s, duration_b_s):.3g}"
-                         f" s), got {overlap_s:g} s")
+        shorter = min(duration_a_s, duration_b_s)
+        raise ValueError(f"the overlap must be > 0 and at most the shorter motion ({shorter:.3g} s), "
+                         f"got {overlap_s:g} s")
     start_b = duration_a_s - overlap_s
     total = start_b + duration_b_s
     t = np.unique(np.concatenate([np.arange(0.0, total, dt_s), [start_b, duration_a_s, total]]))

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robokin.arm import Arm
 from robokin.motion import KeyframeSI, Motion
 from robokin.playback import MotionPlan, plan_motion, resolve_keyframes
 from robokin.postprocess import reduce_capture
@@ -92,9 +93,14 @@ class PlayReport:
     message: str = ""
 
 
-def motion_keyframes(session: ArmSession, motion: Motion) -> list[KeyframeSI]:
+def joint_limits(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
+    """(v_max, a_max) per joint, SI, exactly as a session on this arm uses them (no bus opened)."""
+    session = ArmSession(arm, None)  # type: ignore[arg-type]  # the limits need the mappings, not the bus
+    return session.v_max, session.a_max
+
+
+def motion_keyframes(arm: Arm, motion: Motion) -> list[KeyframeSI]:
     """The motion's keyframes in SI; a capture without keyframes is smoothed and reduced to timed keyframes."""
-    arm = session.arm
     if motion.keyframes:
         return motion.keyframes_si(arm)
     t, q = motion.capture_si(arm)
@@ -103,13 +109,13 @@ def motion_keyframes(session: ArmSession, motion: Motion) -> list[KeyframeSI]:
     return [KeyframeSI(f"s{i + 1}", kq[i], None, None, float(kt[i]), 0.0) for i in range(len(kt))]
 
 
-def plan_play(session: ArmSession, motion: Motion, q_start: np.ndarray, speed: float = 1.0
-              ) -> tuple[list[KeyframeSI], np.ndarray, MotionPlan]:
+def plan_play(arm: Arm, v_max: np.ndarray, a_max: np.ndarray, motion: Motion, q_start: np.ndarray,
+              speed: float = 1.0, enforce: bool = True) -> tuple[list[KeyframeSI], np.ndarray, MotionPlan]:
     """Keyframes, their joints and the verified plan, from where the arm is (``q_start``); nothing moves."""
-    kfs = motion_keyframes(session, motion)
-    key_q = resolve_keyframes(session.arm, kfs, q_start)
-    plan = plan_motion(session.arm, [k.name for k in kfs], key_q, session.v_max, session.a_max,
-                       t_s=[k.t_s for k in kfs], hold_s=[k.hold_s for k in kfs], speed=speed)
+    kfs = motion_keyframes(arm, motion)
+    key_q = resolve_keyframes(arm, kfs, q_start)
+    plan = plan_motion(arm, [k.name for k in kfs], key_q, v_max, a_max, t_s=[k.t_s for k in kfs],
+                       hold_s=[k.hold_s for k in kfs], speed=speed, enforce=enforce)
     return kfs, key_q, plan
 
 
@@ -122,7 +128,7 @@ def play_motion(session: ArmSession, motion: Motion, *, speed: float = 1.0, loop
     if loops < 1:
         raise ValueError(f"loops must be >= 1, got {loops}")
     t_start = time.perf_counter()
-    _, key_q, plan = plan_play(session, motion, session.read_joints(), speed)
+    _, key_q, plan = plan_play(session.arm, session.v_max, session.a_max, motion, session.read_joints(), speed)
     traj = plan.trajectory(rate_hz)
     session.arm.check_q(traj.q, within_limits=True, what="planned waypoints")
     arm = session.arm
@@ -165,7 +171,7 @@ def play_motion(session: ArmSession, motion: Motion, *, speed: float = 1.0, loop
                       loops=done, plan=plan, joints=q_last, message=message)
 
 
-def _passage(arm, plan: MotionPlan, key_q: np.ndarray, P_key: np.ndarray, seen: list[tuple[float, np.ndarray]],
+def _passage(arm: Arm, plan: MotionPlan, key_q: np.ndarray, P_key: np.ndarray, seen: list[tuple[float, np.ndarray]],
              errors: np.ndarray, joint_err: np.ndarray) -> None:
     """Closest read-back to each keyframe within :data:`PASS_WINDOW_S` of its planned time (in place)."""
     t = np.array([s[0] for s in seen])
