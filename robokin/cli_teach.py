@@ -315,7 +315,7 @@ def cmd_blend(args: argparse.Namespace) -> int:
     for name, tk in zip(names_b, tb):
         if tk >= S - 1e-9:
             keep[int(np.argmin(np.abs(t - (tk + start_b))))] = name
-    tol = args.tolerance if args.tolerance is not None else _default_tolerance(A) / 5
+    tol = args.tolerance if args.tolerance is not None else _default_tolerance(A) / 2
     idx = rdp(t, q, tol, keep=sorted(keep))
     kfs, k = [], 0
     for i in idx:
@@ -411,7 +411,7 @@ def add_teach_verbs(sub: Any) -> None:
     b.add_argument("-o", "--output", required=True, metavar="OUT.yaml")
     b.add_argument("--overlap", type=float, metavar="S", help="cross-fade time in s (timed motions)")
     b.add_argument("--tolerance", type=float, metavar="T",
-                   help="keyframe reduction of the cross-fade, joint units (default 0.1 deg)")
+                   help="keyframe reduction of the cross-fade, joint units (default 0.25 deg)")
     b.set_defaults(func=cmd_blend)
 
     m = sub.add_parser("plot-motion", help="joint values, velocities, accelerations and the tool path of a motion",

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drivers.errors import CommunicationError
 from robokin.arm import Arm
 from robokin.motion import KeyframeSI, Motion
 from robokin.playback import MotionPlan, plan_motion, resolve_keyframes
@@ -30,6 +31,7 @@ from robokin.session import DEFAULT_RATE_HZ, DEFAULT_TOLERANCE_M, ArmSession, Mo
 DEFAULT_CAPTURE_HZ = 50.0
 PLAY_TOLERANCE_RAD = np.radians(0.5)
 """A capture played without keyframes is reduced to keyframes within this (rad; m/1000 for prismatic)."""
+MAX_MISSED_READS = 10
 PASS_WINDOW_S = 0.3
 """A keyframe counts as passed by the read-back positions within this time of its planned moment."""
 
@@ -38,21 +40,31 @@ def capture(session: ArmSession, rate_hz: float = DEFAULT_CAPTURE_HZ, *, duratio
             stop: threading.Event | None = None, on_sample: Callable[[float, np.ndarray], None] | None = None
             ) -> tuple[np.ndarray, np.ndarray]:
     """Read the joints at ``rate_hz`` until ``duration_s``, ``stop`` is set or Ctrl-C (what was read is kept):
-    (t_s (N,) from the first sample, q (N, n) rad / m). Late samples are taken at once (the schedule does not
-    drift); a stall of more than half a second restarts the schedule."""
+    (t_s (N,) from the start, q (N, n) rad / m). Late samples are taken at once (the schedule does not drift);
+    a stall of more than half a second restarts the schedule. A reply lost now and then costs that sample;
+    :data:`MAX_MISSED_READS` in a row raise."""
     period = 1.0 / rate_hz
     ts: list[float] = []
     qs: list[np.ndarray] = []
     t0 = time.monotonic()
     due = t0
+    misses = 0
     try:
         while True:
-            q = session.read_joints()
-            now = session.last_read_s
-            ts.append(now - t0)
-            qs.append(q)
-            if on_sample is not None:
-                on_sample(now - t0, q)
+            try:
+                q = session.read_joints()
+                misses = 0
+            except CommunicationError:
+                misses += 1  # a lost or corrupt reply costs one sample, not the recording
+                if misses >= MAX_MISSED_READS:
+                    raise
+                q = None
+            now = time.monotonic() if q is None else session.last_read_s
+            if q is not None:
+                ts.append(now - t0)
+                qs.append(q)
+                if on_sample is not None:
+                    on_sample(now - t0, q)
             if (stop is not None and stop.is_set()) or (duration_s is not None and now - t0 >= duration_s):
                 break
             due += period

@@ -1,0 +1,444 @@
+"""Teach and replay end to end on the simulated bus: shafts turned by hand (torque off) while `robokin record`
+runs in its own process over a pty; the replay checked from what the servos received (the simulator's log,
+with its own timestamps) and from what they report."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import queue
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+import robokin
+from drivers.control_table import Register
+from drivers.sim.bus import Clock
+from drivers.sim.pty_server import PtyServer, raise_priority
+from robokin.cli import run
+from robokin.motion import load_motion
+from robokin.session import connect
+from robokin.simulated import sim_bus_for
+from robokin.teach import joint_limits, play_motion
+from tests.conftest import CONFIGS, ROOT
+
+OMX = CONFIGS / "openmanipulator_x.yaml"
+ARM = robokin.load_arm(OMX)
+TICKS_PER_DEG = 4096 / 360
+IDS = (11, 12, 13, 14)
+GOAL_POSITION = 116
+
+
+# ---------------------------------------------------------------------------------------------- helpers
+@contextlib.contextmanager
+def pty_sim(tmp_path):
+    """The OMX's servos on a pty (served from a thread of this process, so the test can turn the shafts)."""
+    sim = sim_bus_for(robokin.load_arm_spec(OMX), clock=Clock(1.0))
+    link = str(tmp_path / "omx")
+    server = PtyServer(sim, link)
+
+    def serve() -> None:
+        raise_priority()  # this thread only: replies must beat the SDK's status timeout on a loaded machine
+        server.serve_forever()
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        yield sim, link
+    finally:
+        server.stop()
+        thread.join(timeout=2)
+        server.close()
+
+
+def by_hand(sim, q_deg) -> None:
+    """Turn every shaft (torque off) to the joint values ``q_deg``."""
+    with sim.lock:
+        for sid, deg in zip(IDS, q_deg):
+            s = sim.servo(sid)
+            s.move_by_hand(2048 + deg * TICKS_PER_DEG - s.motion.position)
+
+
+class Lines:
+    """A process's stderr, line by line, waited for with a hang guard (not a timing assertion)."""
+
+    def __init__(self, stream) -> None:
+        self.q: queue.Queue[str] = queue.Queue()
+        self.seen: list[str] = []
+        threading.Thread(target=self._pump, args=(stream,), daemon=True).start()
+
+    def _pump(self, stream) -> None:
+        for line in stream:
+            self.q.put(line)
+        self.q.put("")
+
+    def wait_for(self, needle: str, guard_s: float = 90.0) -> str:
+        deadline = time.monotonic() + guard_s
+        while time.monotonic() < deadline:
+            try:
+                line = self.q.get(timeout=1.0)
+            except queue.Empty:
+                continue
+            self.seen.append(line)
+            if needle in line:
+                return line
+            if line == "":
+                break
+        raise AssertionError(f"never saw {needle!r}; stderr so far: {''.join(self.seen)}")
+
+
+def record_process(link: str, out, *args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "robokin", "record", str(OMX), "--port", link, "-o", str(out),
+                             *args], cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def goal_stream(sim, since: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(bus times (N,), joint values (N, 4) rad) of every SYNC_WRITE of Goal Position the servos received."""
+    ts, rows = [], []
+    for ins in list(sim.log)[since:]:
+        if ins.inst != 0x83 or ins.params[0] | ins.params[1] << 8 != GOAL_POSITION:
+            continue
+        body = ins.params[4:]
+        goal = {body[k]: int.from_bytes(body[k + 1:k + 5], "little", signed=True) for k in range(0, len(body), 5)}
+        ts.append(ins.t_s)
+        rows.append([(goal[i] - 2048) * 2 * np.pi / 4096 for i in IDS])
+    return np.array(ts), np.array(rows)
+
+
+STALL_S = 0.02
+"""A gap between two goals longer than this while the arm moves is the host stalling (a loaded machine): the
+session then sends the waypoints it missed in a burst, which no plan can smooth (only the servos' own profile
+could). Windows around such stalls are left out of the limit check and counted."""
+
+
+def host_stalls(t: np.ndarray, q: np.ndarray) -> list[tuple[float, float]]:
+    """(start, end) bus times of the stalls in a goal stream: a long gap while the goal was changing."""
+    out = []
+    step = np.max(np.abs(np.diff(q, axis=0)), axis=1)
+    for k in np.flatnonzero(np.diff(t) > STALL_S):
+        moving = (k > 0 and step[k - 1] > 0) or (k + 1 < len(step) and step[k + 1] > 0)
+        if moving:
+            out.append((t[k], t[k + 1] + 0.1))  # the gap and the catch-up burst after it
+    return out
+
+
+def windowed_rates(t: np.ndarray, q: np.ndarray, window_s: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """Velocity and acceleration (N', n) from a local quadratic least-squares fit of q against the bus time over
+    every window of ``window_s`` (no nominal dt: the servos' own clock); windows touching a host stall are
+    skipped (their number is returned)."""
+    v, a, skipped = [], [], 0
+    stalls = host_stalls(t, q)
+    for c in range(len(t)):
+        lo, hi = t[c] - window_s / 2, t[c] + window_s / 2
+        m = (t >= lo) & (t <= hi)
+        if lo < t[0] or hi > t[-1] or m.sum() < 5:
+            continue
+        if any(s0 < hi and s1 > lo for s0, s1 in stalls):
+            skipped += 1
+            continue
+        x = t[m] - t[c]
+        A = np.stack([np.ones_like(x), x, x * x], axis=1)
+        coef, *_ = np.linalg.lstsq(A, q[m], rcond=None)
+        v.append(coef[1])
+        a.append(2 * coef[2])
+    return np.abs(np.array(v)), np.abs(np.array(a)), skipped
+
+
+def assert_within_limits(t: np.ndarray, q: np.ndarray, min_windows: int = 50) -> None:
+    v_max, a_max = joint_limits(ARM)
+    v, a, skipped = windowed_rates(t, q, 0.25)
+    assert len(v) >= min_windows, f"only {len(v)} windows free of host stalls ({skipped} skipped)"
+    rv, ra = (v / v_max).max(), (a / a_max).max()
+    assert rv <= 1.05 and ra <= 1.10, f"velocity {rv:.3f}, acceleration {ra:.3f} of the limits ({skipped} skipped)"
+    assert max(rv, ra) > 0.6  # the check bites: the motion runs near its limits
+
+
+# ---------------------------------------------------------------------------------------------- teach → edit → replay
+TAUGHT_DEG = [(10.0, -20.0, 30.0, 15.0), (40.0, 0.0, -25.0, 5.0), (-20.0, 15.0, 10.0, -30.0)]
+XYZ_Q_DEG = (15.0, -10.0, 20.0, 10.0)
+
+
+def teach(tmp_path, sim, link):
+    path = tmp_path / "pick.yaml"
+    proc = record_process(link, path, "--keyframes")
+    err = Lines(proc.stderr)
+    try:
+        assert "a raised arm falls" in err.wait_for("torque off")
+        for deg, name in zip(TAUGHT_DEG, ("pick", "", "place")):
+            by_hand(sim, deg)
+            proc.stdin.write(name + "\n")
+            proc.stdin.flush()
+            err.wait_for(f"stored {name or 'k2'}:")
+        proc.stdin.close()
+        assert proc.wait(timeout=60) == 0, "".join(err.seen)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.stdout.read().startswith("openmanipulator_x: wrote 3 keyframe(s)")
+    m = load_motion(path)
+    assert [k.name for k in m.keyframes] == ["pick", "k2", "place"]
+    np.testing.assert_allclose([k.joints for k in m.keyframes], TAUGHT_DEG, atol=0.1)  # what the hand set
+    assert all(sim.servo(i).get(Register.TORQUE_ENABLE) == 0 for i in IDS)
+    # add a tool-point keyframe by editing the file, as a user would
+    xyz = np.round(ARM.fk(np.radians(XYZ_Q_DEG))[:3, 3] * 1000, 1)
+    path.write_text(path.read_text() + f"- name: lift\n  xyz: [{xyz[0]}, {xyz[1]}, {xyz[2]}]\n  hold: 0.3\n")
+    return path, xyz / 1000
+
+
+def check_passage(q: np.ndarray, xyz_m: np.ndarray) -> None:
+    for deg in TAUGHT_DEG:  # the goal stream passes every joint keyframe
+        assert np.min(np.max(np.abs(np.degrees(q) - deg), axis=1)) <= 1.0
+    assert np.min(np.linalg.norm(ARM.fk(q)[:, :3, 3] - xyz_m, axis=1)) <= 0.001  # and the tool point
+
+
+def test_teach_by_hand_edit_and_replay_from_another_pose(tmp_path, capsys):
+    with pty_sim(tmp_path) as (sim, link):
+        path, xyz_m = teach(tmp_path, sim, link)
+        by_hand(sim, (-30.0, 20.0, -20.0, 0.0))  # replay from another pose
+        start = np.array([sim.servo(i).get(Register.PRESENT_POSITION) for i in IDS])
+        since = len(sim.log)
+        r = subprocess.run([sys.executable, "-m", "robokin", "play", str(path), str(OMX), "--port", link, "--json"],
+                           cwd=ROOT, capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        data = json.loads(r.stdout)
+        assert set(data) == {"completed", "keyframes", "duration_s", "max_velocity_ratio", "max_acceleration_ratio",
+                             "loops"}
+        assert data["completed"] is True and data["loops"] == 1
+        assert [k["name"] for k in data["keyframes"]] == ["pick", "k2", "place", "lift"]
+        assert all(k["reached"] and k["error"] <= 2.0 for k in data["keyframes"])  # mm, from read-back
+        assert 0 < data["max_velocity_ratio"] <= 1 and 0.99 < data["max_acceleration_ratio"] <= 1
+        t, q = goal_stream(sim, since)
+        first = (np.degrees(q[0]) * TICKS_PER_DEG + 2048).round()
+        assert np.all(np.abs(first - start) <= 1)  # the stream starts where the arm stood: no jump
+        assert np.all(np.max(np.abs(np.diff(q, axis=0)), axis=0) < np.radians(3))  # nor anywhere later
+        check_passage(q, xyz_m)
+    # the same file on an in-process bus, whose log is stamped by the thread that sends (over the pty a loaded
+    # machine's stalls of the client and the server both blur the timestamps): limits checked here
+    with connect(OMX, sim=True) as session:
+        by_hand(session.sim, (35.0, -25.0, 40.0, -10.0))
+        rep = play_motion(session, load_motion(path), loops=2)
+        assert rep.completed and rep.loops == 2 and all(k.reached for k in rep.keyframes)
+        t, q = goal_stream(session.sim)
+        check_passage(q, xyz_m)
+        assert_within_limits(t, q, min_windows=20)
+
+
+def test_play_refuses_before_anything_moves(tmp_path, capsys):
+    path = tmp_path / "m.yaml"
+    path.write_text("arm: openmanipulator_x\nunits: {length: mm, angle: deg}\nkeyframes:\n"
+                    "- {name: a, joints: [0, 0, 0, 0]}\n- {name: b, joints: [60, 0, 0, 0], t: 0.2}\n")
+    assert run(["play", str(path), str(OMX), "--sim"]) == 1
+    err = capsys.readouterr().err
+    assert "exceed joint 'waist''s acceleration limit by" in err and "fastest that keeps every limit is speed" in err
+    assert len(err.strip().splitlines()) == 1
+    path.write_text("arm: openmanipulator_x\nunits: {length: mm}\nkeyframes:\n- {name: far, xyz: [900, 0, 0]}\n")
+    with connect(OMX, sim=True) as session:
+        before = len(session.sim.log)
+        with pytest.raises(robokin.RobokinError, match="keyframe 'far': no joint values"):
+            play_motion(session, load_motion(path))
+        assert [i for i in list(session.sim.log)[before:] if i.inst in (0x03, 0x83, 0x93)] == []  # no write at all
+
+
+def test_stop_mid_play_decelerates_holds_and_reports(tmp_path):
+    path = tmp_path / "m.yaml"
+    path.write_text("arm: openmanipulator_x\nkeyframes:\n- {name: a, joints: [0, 0, 0, 0]}\n"
+                    "- {name: b, joints: [60, -20, 30, 0]}\n- {name: c, joints: [-60, 0, 0, 0]}\n")
+    with connect(OMX, sim=True) as session:
+        def stop_at(fraction: float) -> None:
+            if fraction > 0.4:
+                session.stop()
+
+        rep = play_motion(session, load_motion(path), progress=stop_at)
+        assert not rep.completed and rep.loops == 0 and "holds" in rep.message
+        assert not rep.keyframes[2].reached
+        assert all(session.sim.servo(i).get(Register.TORQUE_ENABLE) == 1 for i in IDS)
+        t, q = goal_stream(session.sim)
+        c = np.radians([-60, 0, 0, 0])
+        assert np.max(np.abs(q[-1] - c)) > np.radians(20)  # stopped on the way to c …
+        np.testing.assert_allclose(q[-1], rep.joints, atol=np.radians(0.2))  # … and holds where it reports
+
+
+# ---------------------------------------------------------------------------------------------- capture
+def sweep(sim, stop: threading.Event, deg_per_step: float = 0.2) -> None:
+    """A hand sweeping the waist and the elbow, slowly and steadily, until ``stop``."""
+    k = 0
+    while not stop.is_set() and k < 2000:
+        with sim.lock:
+            sim.servo(11).move_by_hand(deg_per_step * TICKS_PER_DEG)
+            sim.servo(13).move_by_hand(-deg_per_step * TICKS_PER_DEG)
+        k += 1
+        time.sleep(0.005)
+
+
+def test_capture_while_the_hand_sweeps_holds_the_rate(tmp_path):
+    with pty_sim(tmp_path) as (sim, link):
+        path = tmp_path / "wave.yaml"
+        proc = record_process(link, path, "--rate", "50", "--duration", "3")
+        err = Lines(proc.stderr)
+        stop = threading.Event()
+        try:
+            err.wait_for("torque off")
+            hand = threading.Thread(target=sweep, args=(sim, stop))
+            hand.start()
+            assert proc.wait(timeout=90) == 0, "".join(err.seen)
+        finally:
+            stop.set()
+            if proc.poll() is None:
+                proc.kill()
+        m = load_motion(path)
+        t, q = m.samples_t, m.samples_joints
+        rate = (len(t) - 1) / (t[-1] - t[0])
+        assert rate >= 45, f"{rate:.1f} samples/s"
+        assert m.rate_hz == 50 and t[-1] >= 3.0
+        moved = q[-1] - q[0]
+        assert moved[0] > 5 and moved[2] < -5  # the sweep is in the capture …
+        assert np.all(np.diff(q[:, 0]) >= -0.1) and np.all(np.diff(q[:, 2]) <= 0.1)  # … in order
+
+
+def test_ctrl_c_during_a_record_leaves_a_valid_file(tmp_path):
+    with pty_sim(tmp_path) as (sim, link):
+        path = tmp_path / "wave.yaml"
+        proc = record_process(link, path, "--rate", "50")
+        err = Lines(proc.stderr)
+        stop = threading.Event()
+        try:
+            err.wait_for("recording at 50 Hz")
+            hand = threading.Thread(target=sweep, args=(sim, stop))
+            hand.start()
+            reads = 0
+            for _ in range(1200):  # until the recorder has read the servos a good few times (hang guard)
+                reads = sum(1 for i in list(sim.log) if i.inst in (0x82, 0x8A))
+                if reads > 60 or proc.poll() is not None:
+                    break
+                time.sleep(0.05)
+            assert reads > 60
+            proc.send_signal(signal.SIGINT)
+            assert proc.wait(timeout=60) == 0, "".join(err.seen)
+        finally:
+            stop.set()
+            if proc.poll() is None:
+                proc.kill()
+        m = load_motion(path)
+        assert len(m.samples_t) > 20 and m.samples_joints.shape[1] == 4
+        m.check_arm(ARM)
+        assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temp file left
+
+
+def test_record_keyframes_from_a_pipe_and_bad_arguments(tmp_path, capsys, monkeypatch):
+    import io
+
+    path = tmp_path / "k.yaml"
+    monkeypatch.setattr(sys, "stdin", io.StringIO("home\n\nhome\n"))
+    assert run(["record", str(OMX), "--sim", "--keyframes", "-o", str(path)]) == 0
+    assert [k.name for k in load_motion(path).keyframes] == ["home", "k2", "home-2"]
+    capsys.readouterr()
+    assert run(["record", str(OMX), "--sim", "--keyframes", "--duration", "2", "-o", str(path)]) == 2
+    assert run(["record", str(OMX), "--sim", "-o", str(tmp_path / "no" / "x.yaml")]) == 2
+    assert run(["record", str(OMX), "--sim", "--rate", "0", "-o", str(path)]) == 2
+    errs = capsys.readouterr().err.strip().splitlines()
+    assert len(errs) == 3 and all("error" in e for e in errs)
+
+
+# ---------------------------------------------------------------------------------------------- post-processing
+def write_capture(path, q_deg: np.ndarray, t: np.ndarray) -> None:
+    doc = {"arm": "openmanipulator_x", "units": {"length": "mm", "angle": "deg"}, "rate_hz": 50,
+           "samples": {"t": t.round(4).tolist(), "joints": q_deg.round(4).tolist()}}
+    path.write_text(yaml.safe_dump(doc, default_flow_style=None))
+
+
+def test_smooth_removes_injected_jitter_and_keeps_keyframes_within_tolerance(tmp_path, capsys):
+    from robokin.playback import evaluate_pieces, timed_pieces
+    from robokin.postprocess import smooth_samples
+
+    rng = np.random.default_rng(11)
+    t = np.arange(0, 4, 0.02)
+    clean = np.stack([30 * (1 - np.cos(1.5 * t)), -20 * np.sin(t), 15 * np.sin(0.7 * t), 5 * t], axis=1)
+    jitter = rng.normal(0, 0.5, clean.shape)
+    src = tmp_path / "raw.yaml"
+    write_capture(src, clean + jitter, t)
+    out = tmp_path / "smooth.yaml"
+    assert run(["smooth", str(src), "-o", str(out), "--tolerance", "0.5", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(report["removed_rms"], 0.5, rtol=0.25)  # it measured the jitter it removed
+    m = load_motion(out)
+    kt = np.array([k.t for k in m.keyframes])
+    kq = np.array([k.joints for k in m.keyframes])
+    assert 4 <= len(kt) < len(t) / 5
+    # the keyframes keep the filtered capture within the tolerance (between them: straight interpolation) …
+    filtered = smooth_samples(t, clean + jitter)
+    lin = np.stack([np.interp(t, kt, kq[:, j]) for j in range(4)], axis=1)
+    assert np.max(np.abs(lin - filtered)) <= 0.5 + 1e-4
+    # … and the filter took the jitter out: measured against the jitter-free motion, on the replayed spline
+    replay = evaluate_pieces(timed_pieces(kq, kt, np.zeros(len(kt))), t, 0, 4)
+    rms_after = np.sqrt(np.mean((replay - clean)[10:-10] ** 2))
+    assert rms_after < 0.5 * np.sqrt(np.mean(jitter ** 2))
+    # tool tolerance through the config's FK
+    out2 = tmp_path / "tool.yaml"
+    assert run(["smooth", str(src), "-o", str(out2), "--tool-tolerance", "1", "--config", str(OMX)]) == 0
+    assert "within 1 mm of the tool path" in capsys.readouterr().out
+    assert run(["smooth", str(src), "-o", str(out2), "--tool-tolerance", "1"]) == 2  # needs --config
+    assert "needs --config" in capsys.readouterr().err
+
+
+def test_blend_cli_timed_and_untimed(tmp_path, capsys):
+    from robokin.playback import evaluate_pieces, plan_motion, timed_pieces
+
+    a, b = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    head = "arm: openmanipulator_x\nunits: {length: mm, angle: deg}\nkeyframes:\n"
+    a.write_text(head + "- {name: s, joints: [0, 0, 0, 0], t: 0}\n- {name: m, joints: [20, -10, 10, 0], t: 1.5}\n"
+                        "- {name: e, joints: [40, 0, 0, 0], t: 3}\n")
+    b.write_text(head + "- {name: s, joints: [45, 5, 0, 0], t: 0}\n- {name: f, joints: [80, 0, 0, 0], t: 3}\n")
+    out = tmp_path / "ab.yaml"
+    assert run(["blend", str(a), str(b), "-o", str(out), "--overlap", "1"]) == 0
+    m = load_motion(out)
+    names = [k.name for k in m.keyframes]
+    # keyframes outside the overlap keep their names (A's e and B's s fall inside it)
+    assert [n for n in names if not n.startswith("blend")] == ["s", "m", "f"]
+    kt = np.array([k.t for k in m.keyframes])
+    kq = np.array([k.joints for k in m.keyframes])
+    assert kt[-1] == pytest.approx(5.0, abs=0.02)  # 3 + 3 - 1
+    curve = timed_pieces(kq, kt, np.zeros(len(kt)))
+    tt = np.linspace(0, kt[-1], 5001)
+    v = evaluate_pieces(curve, tt, 1, 4)
+    assert np.max(np.abs(np.diff(v, axis=0))) < 1.0  # deg/s per millisecond step: continuous velocity
+    seam = (tt > 2.0) & (tt < 3.0)
+    assert np.min(np.abs(v[seam, 0])) > 1.0  # the waist keeps moving through the seam: no stop
+    ARM.check_q(np.radians(evaluate_pieces(curve, tt, 0, 4)), within_limits=True)
+    # the blend can be played inside the limits
+    v_max, a_max = joint_limits(ARM)
+    plan = plan_motion(ARM, names, np.radians(kq), v_max, a_max, t_s=list(kt), speed=0.8)
+    assert plan.velocity_ratio <= 1 and plan.acceleration_ratio <= 1
+    # untimed keyframes are joined (no stop), an overlap for them is refused
+    u = tmp_path / "u.yaml"
+    u.write_text(head + "- {name: s, joints: [0, 0, 0, 0]}\n- {name: e, joints: [10, 0, 0, 0], hold: 1}\n")
+    assert run(["blend", str(u), str(u), "-o", str(out)]) == 0
+    m = load_motion(out)
+    assert [k.name for k in m.keyframes] == ["s", "e", "s-b", "e-b"] and m.keyframes[1].hold == 0
+    assert run(["blend", str(u), str(u), "-o", str(out), "--overlap", "1"]) == 2
+
+
+# ---------------------------------------------------------------------------------------------- pictures
+def test_plot_motion_writes_png_and_svg_that_differ_when_joints_differ(tmp_path, capsys):
+    head = "arm: openmanipulator_x\nunits: {length: mm, angle: deg}\nkeyframes:\n"
+    one, two = tmp_path / "one.yaml", tmp_path / "two.yaml"
+    one.write_text(head + "- {name: a, joints: [0, 0, 0, 0]}\n- {name: b, joints: [30, -20, 20, 0]}\n"
+                          "- {name: c, xyz: [200, 0, 100]}\n")
+    two.write_text(head + "- {name: a, joints: [0, 0, 0, 0]}\n- {name: b, joints: [-30, 20, -10, 0]}\n"
+                          "- {name: c, xyz: [200, 0, 100]}\n")
+    outs = {}
+    for src, ext in ((one, "png"), (two, "png"), (one, "svg")):
+        out = tmp_path / f"{src.stem}.{ext}"
+        assert run(["plot-motion", str(src), str(OMX), "-o", str(out)]) == 0
+        outs[src.stem, ext] = out.read_bytes()
+    assert outs["one", "png"].startswith(b"\x89PNG") and len(outs["one", "png"]) > 20_000
+    assert b"<svg" in outs["one", "svg"][:500] and len(outs["one", "svg"]) > 20_000
+    assert outs["one", "png"] != outs["two", "png"]
+    assert run(["plot-motion", str(one), str(OMX), "-o", str(tmp_path / "x.jpg")]) == 2
+    assert "expected a file ending in .png or .svg" in capsys.readouterr().err
