@@ -17,7 +17,7 @@ import numpy as np
 
 from robokin.arm import Arm, load_arm
 from robokin.cli_move import MoveCliError, _common, _progress, _session
-from robokin.motion import Keyframe, Motion, from_si, load_motion, save_motion
+from robokin.motion import Keyframe, Motion, from_si, load_motion, save_motion, unique_name
 from robokin.session import DEFAULT_RATE_HZ, DEFAULT_TOLERANCE_M, ArmSession
 from robokin.teach import DEFAULT_CAPTURE_HZ, capture, play_motion
 
@@ -51,16 +51,8 @@ def _fmt(values: np.ndarray | list[float]) -> str:
 
 
 # ---------------------------------------------------------------------------------------------- record
-def _unique(name: str, taken: set[str]) -> str:
-    out, k = name, 2
-    while out in taken:
-        out, k = f"{name}-{k}", k + 1
-    return out
-
-
-def _record_keyframes(session: ArmSession, motion_units: Motion) -> list[tuple[str, np.ndarray]]:
+def _record_keyframes(session: ArmSession) -> list[tuple[str, np.ndarray]]:
     tty = sys.stdin.isatty()
-    f = motion_units.joint_factors(session.arm)
     keys: list[tuple[str, np.ndarray]] = []
     if tty:
         _say("move the arm by hand; Enter stores a keyframe (type a name first, or take k1, k2, …); q ends")
@@ -75,10 +67,10 @@ def _record_keyframes(session: ArmSession, motion_units: Motion) -> list[tuple[s
             name = line.strip()
             if tty and name == "q":
                 break
-            name = _unique(name or f"k{len(keys) + 1}", {k for k, _ in keys})
+            name = unique_name(name or f"k{len(keys) + 1}", {k for k, _ in keys})
             q = session.read_joints()
             keys.append((name, q))
-            _say(f"stored {name}: {_fmt(q / f)}")
+            _say(f"stored {name}: {_fmt(session.arm.spec.to_config_units(q))}")
     except KeyboardInterrupt:
         _say("stopped by Ctrl-C; keeping what was recorded")
     return keys
@@ -104,6 +96,17 @@ def _capture(session: ArmSession, args: argparse.Namespace) -> tuple[np.ndarray,
     return t, q
 
 
+def _warn_outside_limits(arm: Arm, motion: Motion) -> None:
+    """A hand can push a joint past its configured limits; the file keeps the truth, play would refuse it."""
+    from robokin.errors import ConfigError
+
+    try:
+        motion.check_arm(arm)
+    except ConfigError as exc:
+        _say(f"robokin record: warning: {exc.detail} ({exc.key}); play refuses values outside the limits: "
+             "edit them, or record again inside the limits")
+
+
 def cmd_record(args: argparse.Namespace) -> int:
     _positive(args, "rate", "duration")
     if args.keyframes and (args.rate is not None or args.duration is not None):
@@ -115,9 +118,8 @@ def cmd_record(args: argparse.Namespace) -> int:
         session.torque(False)
         _say(f"{arm.name}: torque off for servos {', '.join(map(str, session.ids))} — a raised arm falls; "
              "support it")
-        units = from_si(arm, keyframes=[("_", np.zeros(arm.dof))])
         if args.keyframes:
-            keys = _record_keyframes(session, units)
+            keys = _record_keyframes(session)
             if not keys:
                 raise _err("no keyframe recorded; nothing written", 1)
             motion = from_si(arm, keyframes=keys)
@@ -129,6 +131,7 @@ def cmd_record(args: argparse.Namespace) -> int:
             motion = from_si(arm, t_s=t, q=q, rate_hz=args.rate)
             what = f"{len(t)} samples over {t[-1]:.2f} s ({(len(t) - 1) / max(t[-1], 1e-9):.1f} samples/s)"
         save_motion(out, motion)
+        _warn_outside_limits(arm, motion)
     if args.json:
         sys.stdout.write(json.dumps({"path": str(out), "keyframes": len(motion.keyframes),
                                      "samples": len(motion.samples_t), "rate_hz": motion.rate_hz,
@@ -187,10 +190,6 @@ def cmd_play(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------------- smooth / blend
-def _default_tolerance(motion: Motion) -> float:
-    return 0.5 if motion.angle_unit.value == "deg" else round(math.radians(0.5), 6)
-
-
 def _config_for(motion: Motion, config: str | None) -> Arm | None:
     if config is None:
         return None
@@ -200,7 +199,7 @@ def _config_for(motion: Motion, config: str | None) -> Arm | None:
 
 
 def cmd_smooth(args: argparse.Namespace) -> int:
-    from robokin.postprocess import reduce_capture
+    from robokin.postprocess import default_tolerance, reduce_capture
 
     _positive(args, "tolerance", "tool_tolerance", "window")
     out = _out_path(args.output)
@@ -220,7 +219,7 @@ def cmd_smooth(args: argparse.Namespace) -> int:
             return arm.fk(qs * f)[:, :3, 3] / m_per
         what = f"{tol:g} {motion.length_unit.value} of the tool path"
     else:
-        tol = args.tolerance if args.tolerance is not None else _default_tolerance(motion)
+        tol = args.tolerance if args.tolerance is not None else default_tolerance(motion)
         what = f"{tol:g} joint units ({motion.angle_unit.value} / {motion.length_unit.value})"
     kt, kq, qs = reduce_capture(t, q, tol, window_s=args.window, tool=tool)
     jitter = np.sqrt(np.mean((q - qs) ** 2, axis=0))
@@ -237,98 +236,18 @@ def cmd_smooth(args: argparse.Namespace) -> int:
     return 0
 
 
-def _timed_curve(motion: Motion, path: str):
-    """(evaluate(t) → joints, duration) of a timed motion, in its own units."""
-    from robokin.playback import evaluate_pieces, timed_pieces
-    from robokin.postprocess import reduce_capture
-
-    if motion.keyframes:
-        for i, k in enumerate(motion.keyframes):
-            if k.joints is None:
-                raise _err(f"{path}: keyframes[{i}] is an xyz keyframe; a timed blend mixes joint values "
-                           "(play it once and record, or give joints)")
-        t0 = motion.keyframes[0].t or 0.0
-        arrive = np.array([(k.t or 0.0) - t0 for k in motion.keyframes])
-        q = np.array([k.joints for k in motion.keyframes])
-        holds = np.array([k.hold for k in motion.keyframes])
-    else:
-        arrive, q, _ = reduce_capture(motion.samples_t, motion.samples_joints, _default_tolerance(motion))
-        holds = np.zeros(len(arrive))
-    pieces = timed_pieces(q, arrive, holds)
-    n = q.shape[1]
-    return (lambda t: evaluate_pieces(pieces, t, 0, n)), pieces[-1].t1_s, arrive, holds
-
-
-def _names(a: tuple[str, ...], b: tuple[str, ...]) -> list[str]:
-    taken = set(a)
-    out = []
-    for name in b:
-        new = _unique(name if name not in taken else f"{name}-b", taken)
-        taken.add(new)
-        out.append(new)
-    return out
-
-
 def cmd_blend(args: argparse.Namespace) -> int:
-    from robokin.postprocess import blend_curves, rdp
+    from robokin.postprocess import blend_motions
 
     _positive(args, "overlap", "tolerance")
     out = _out_path(args.output)
     A, B = load_motion(args.a), load_motion(args.b)
-    if A.arm != B.arm:
-        raise _err(f"{args.b}: arm: {B.arm!r}, but {args.a} is for {A.arm!r}")
-    if A.units != B.units:
-        raise _err(f"{args.b}: units: {B.units}, but {args.a} has {A.units}; blend motions in the same units")
-    timed = A.timed and B.timed
-    if not timed:
-        if args.overlap is not None:
-            raise _err("--overlap cross-fades timed motions (captures, or keyframes that all have t); "
-                       f"{args.a if not A.timed else args.b} has keyframes without t")
-        ka = list(A.keyframes)
-        kb = list(B.keyframes)
-        if not ka or not kb:
-            raise _err("an untimed blend joins keyframes; smooth the capture into keyframes first")
-        ka[-1] = Keyframe(ka[-1].name, ka[-1].joints, ka[-1].xyz, ka[-1].rpy, None, 0.0)
-        names_b = _names(tuple(k.name for k in ka), tuple(k.name for k in kb))
-        kb = [Keyframe(n, k.joints, k.xyz, k.rpy, None, k.hold if i else 0.0)
-              for i, (n, k) in enumerate(zip(names_b, kb))]
-        if kb[0].joints is not None and kb[0].joints == ka[-1].joints:
-            kb = kb[1:]
-        ka = [Keyframe(k.name, k.joints, k.xyz, k.rpy, None, k.hold) for k in ka]
-        result = Motion(arm=A.arm, length_unit=A.length_unit, angle_unit=A.angle_unit, keyframes=tuple(ka + kb))
-        save_motion(out, result)
-        print(f"joined {len(ka)} + {len(kb)} keyframes (no stop between them); wrote {out}")
-        return 0
-    fa, Ta, ta, _ = _timed_curve(A, args.a)
-    fb, Tb, tb, _ = _timed_curve(B, args.b)
-    S = args.overlap if args.overlap is not None else min(0.5, Ta, Tb)
-    if min(Ta, Tb) < S:
-        raise _err(f"--overlap {S:g} s is longer than the shorter motion ({min(Ta, Tb):.3g} s)")
-    t, q = blend_curves(fa, Ta, fb, Tb, S)
-    start_b = Ta - S
-    names_a = [k.name for k in A.keyframes] or [f"a{i + 1}" for i in range(len(ta))]
-    names_b = _names(tuple(names_a), tuple(k.name for k in B.keyframes) or tuple(f"b{i + 1}" for i in range(len(tb))))
-    keep: dict[int, str] = {}
-    for name, tk in zip(names_a, ta):
-        if tk <= start_b + 1e-9:
-            keep[int(np.argmin(np.abs(t - tk)))] = name
-    for name, tk in zip(names_b, tb):
-        if tk >= S - 1e-9:
-            keep[int(np.argmin(np.abs(t - (tk + start_b))))] = name
-    tol = args.tolerance if args.tolerance is not None else _default_tolerance(A) / 2
-    idx = rdp(t, q, tol, keep=sorted(keep))
-    kfs, k = [], 0
-    for i in idx:
-        if i in keep:
-            name = keep[i]
-        else:
-            k += 1
-            name = _unique(f"blend{k}", set(names_a) | set(names_b))
-        kfs.append(Keyframe(name, joints=tuple(float(v) for v in q[i]), t=float(t[i])))
-    result = Motion(arm=A.arm, length_unit=A.length_unit, angle_unit=A.angle_unit, keyframes=tuple(kfs))
+    try:
+        result, how = blend_motions(A, B, overlap_s=args.overlap, tolerance=args.tolerance)
+    except ValueError as exc:
+        raise _err(str(exc)) from None
     save_motion(out, result)
-    print(f"blended {args.a} ({Ta:.2f} s) into {args.b} ({Tb:.2f} s) over {S:g} s → {len(kfs)} keyframes, "
-          f"{t[-1]:.2f} s; wrote {out}")
+    print(f"{how} → {len(result.keyframes)} keyframes; wrote {out}")
     return 0
 
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
 from typing import Any
@@ -395,13 +395,19 @@ def from_si(arm: Arm, *, keyframes: list[tuple[str, np.ndarray]] | None = None, 
             ) -> Motion:
     """A :class:`Motion` in the arm's config units from SI keyframes ``[(name, q)]`` and/or a capture."""
     spec = arm.spec
-    base = Motion(arm=arm.name, length_unit=spec.length_unit, angle_unit=spec.angle_unit,
-                  keyframes=(Keyframe("_", joints=(0.0,)),))
-    f = base.joint_factors(arm)
-    kfs = tuple(Keyframe(name, joints=tuple(float(v) for v in np.asarray(qk) / f),
+    kfs = tuple(Keyframe(name, joints=tuple(float(v) for v in spec.to_config_units(qk)),
                          t=None if keyframe_t_s is None else keyframe_t_s[i])
                 for i, (name, qk) in enumerate(keyframes or []))
     st = np.zeros(0) if t_s is None else np.asarray(t_s, dtype=float)
-    sq = np.zeros((0, arm.dof)) if q is None else np.asarray(q, dtype=float) / f
-    return replace(base, keyframes=kfs, rate_hz=rate_hz, samples_t=st, samples_joints=sq)
+    sq = np.zeros((0, arm.dof)) if q is None else spec.to_config_units(np.asarray(q, dtype=float))
+    return Motion(arm=arm.name, length_unit=spec.length_unit, angle_unit=spec.angle_unit, keyframes=kfs,
+                  rate_hz=rate_hz, samples_t=st, samples_joints=sq)
 
+
+
+def unique_name(name: str, taken: set[str]) -> str:
+    """``name``, or ``name-2``, ``name-3``, … if it is taken."""
+    out, k = name, 2
+    while out in taken:
+        out, k = f"{name}-{k}", k + 1
+    return out

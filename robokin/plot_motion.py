@@ -13,6 +13,7 @@ import numpy as np
 
 from robokin.arm import Arm
 from robokin.motion import Motion, _umask
+from robokin.playback import MotionPlan
 from robokin.teach import joint_limits, plan_play
 
 SAMPLES_PER_S = 200
@@ -27,7 +28,8 @@ def _start_q(arm: Arm, motion: Motion) -> np.ndarray:
 
 
 def plot_motion(motion: Motion, arm: Arm, path: str | Path, *, speed: float = 1.0) -> str:
-    """Draw ``motion`` for ``arm`` to ``path`` (.png or .svg); returns a note (e.g. the limits it breaks)."""
+    """Draw ``motion`` for ``arm`` to ``path`` (.png or .svg), in the config's units, timed as ``robokin play
+    --speed`` would; returns a note when the plan breaks a limit (it is drawn anyway, to show where)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -35,56 +37,11 @@ def plot_motion(motion: Motion, arm: Arm, path: str | Path, *, speed: float = 1.
     _, key_q, plan = plan_play(arm, v_max, a_max, motion, _start_q(arm, motion), speed, enforce=False)
     T = max(plan.duration_s, 1e-3)
     t = np.unique(np.concatenate([np.linspace(0.0, T, max(50, int(T * SAMPLES_PER_S))), plan.arrive_s]))
-    f = motion.joint_factors(arm)  # file units per SI: divide SI by f
-    spec = arm.spec
-    unit = [spec.angle_unit.value if j.is_revolute else spec.length_unit.value for j in spec.joints]
     fig = Figure(figsize=(14, 9), layout="constrained")
     FigureCanvasAgg(fig)
     grid = fig.add_gridspec(3, 2, width_ratios=[1.5, 1])
-    axes = [fig.add_subplot(grid[i, 0]) for i in range(3)]
-    colors = [f"C{i % 10}" for i in range(arm.dof)]
-    titles = ("joint values", "velocities", "accelerations")
-    limits = ((arm.lower, arm.upper), (-v_max, v_max), (-a_max, a_max))
-    sfx = ("", "/s", "/s²")
-    for nu, ax in enumerate(axes):
-        y = plan.evaluate(t, nu) / f
-        for j in range(arm.dof):
-            ax.plot(t, y[:, j], color=colors[j], label=f"{arm.joint_names[j]} [{unit[j]}{sfx[nu]}]")
-            for lim in limits[nu]:
-                ax.axhline(lim[j] / f[j], color=colors[j], linestyle="--", linewidth=0.8, alpha=0.6)
-        for ta, name in zip(plan.arrive_s, plan.names):
-            ax.axvline(ta, color="0.6", linestyle=":", linewidth=0.8)
-            if nu == 0:
-                ax.annotate(name, (ta, 1.0), xycoords=("data", "axes fraction"), fontsize=7, rotation=90,
-                            va="top", ha="right")
-        if nu == 0:
-            ax.plot(plan.arrive_s, key_q / f, "ko", markersize=3)
-            if motion.has_capture and motion.keyframes == ():
-                ax.plot(motion.samples_t - motion.samples_t[0], motion.samples_joints, ".", color="0.5",
-                        markersize=1.5, label="recorded samples")
-        ax.set_title(f"{titles[nu]} (dashed: limits)", fontsize=10)
-        ax.set_xlabel("t [s]")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc="upper right")
-    ax3 = fig.add_subplot(grid[:, 1], projection="3d")
-    P = arm.fk(plan.evaluate(t))[:, :3, 3] / spec.length_unit.to_si
-    K = arm.fk(key_q)[:, :3, 3] / spec.length_unit.to_si
-    ax3.plot(P[:, 0], P[:, 1], P[:, 2], color="C0", label="tool path")
-    ax3.scatter(K[:, 0], K[:, 1], K[:, 2], color="k", s=12, label="keyframes")
-    for p, name in zip(K, plan.names):
-        ax3.text(p[0], p[1], p[2], f" {name}", fontsize=7)
-    ax3.scatter(*P[0], color="g", s=30, marker="^", label="start")
-    lu = spec.length_unit.value
-    ax3.set_xlabel(f"x [{lu}]")
-    ax3.set_ylabel(f"y [{lu}]")
-    ax3.set_zlabel(f"z [{lu}]")
-    span = np.ptp(P, axis=0).max() / 2 or 1.0
-    mid = (P.max(axis=0) + P.min(axis=0)) / 2
-    ax3.set_xlim(mid[0] - span, mid[0] + span)
-    ax3.set_ylim(mid[1] - span, mid[1] + span)
-    ax3.set_zlim(mid[2] - span, mid[2] + span)
-    ax3.legend(fontsize=8)
-    ax3.set_title("tool path (world frame)", fontsize=10)
+    _plot_series([fig.add_subplot(grid[i, 0]) for i in range(3)], motion, arm, plan, key_q, t, v_max, a_max)
+    _plot_path(fig.add_subplot(grid[:, 1], projection="3d"), arm, plan, key_q, t)
     worst = max(plan.velocity_ratio, plan.acceleration_ratio)
     note = "" if worst <= 1 + 1e-6 else (f"breaks a limit: {100 * plan.velocity_ratio:.0f} % of a velocity, "
                                          f"{100 * plan.acceleration_ratio:.0f} % of an acceleration limit")
@@ -95,7 +52,60 @@ def plot_motion(motion: Motion, arm: Arm, path: str | Path, *, speed: float = 1.
     return note
 
 
-def _save(fig, path: Path) -> None:
+def _plot_series(axes: list, motion: Motion, arm: Arm, plan: MotionPlan, key_q: np.ndarray, t: np.ndarray,
+                 v_max: np.ndarray, a_max: np.ndarray) -> None:
+    """Joint values, velocities and accelerations (config units) with dashed limits and dotted keyframes."""
+    spec = arm.spec
+    f = spec.from_config_units(np.ones(arm.dof))  # config unit → SI, per joint
+    unit = [spec.angle_unit.value if j.is_revolute else spec.length_unit.value for j in spec.joints]
+    limits = ((arm.lower, arm.upper), (-v_max, v_max), (-a_max, a_max))
+    for nu, (ax, title, sfx) in enumerate(zip(axes, ("joint values", "velocities", "accelerations"),
+                                              ("", "/s", "/s²"))):
+        y = plan.evaluate(t, nu) / f
+        for j in range(arm.dof):
+            ax.plot(t, y[:, j], color=f"C{j % 10}", label=f"{arm.joint_names[j]} [{unit[j]}{sfx}]")
+            for lim in limits[nu]:
+                ax.axhline(lim[j] / f[j], color=f"C{j % 10}", linestyle="--", linewidth=0.8, alpha=0.6)
+        for ta in plan.arrive_s:
+            ax.axvline(ta, color="0.6", linestyle=":", linewidth=0.8)
+        ax.set_title(f"{title} (dashed: limits)", fontsize=10)
+        ax.set_xlabel("t [s]")
+        ax.grid(alpha=0.3)
+    top = axes[0]
+    for ta, name in zip(plan.arrive_s, plan.names):
+        top.annotate(name, (ta, 1.0), xycoords=("data", "axes fraction"), fontsize=7, rotation=90, va="top",
+                     ha="right")
+    top.plot(plan.arrive_s, key_q / f, "ko", markersize=3)
+    if motion.has_capture and not motion.keyframes:
+        q_cfg = motion.samples_joints * motion.joint_factors(arm) / f
+        top.plot(motion.samples_t - motion.samples_t[0], q_cfg, ".", color="0.5", markersize=1.5)
+    top.legend(fontsize=7, loc="upper right")
+
+
+def _plot_path(ax, arm: Arm, plan: MotionPlan, key_q: np.ndarray, t: np.ndarray) -> None:
+    """The tool path in the world frame, keyframes labelled, equal axis scales."""
+    m_per = arm.spec.length_unit.to_si
+    P = arm.fk(plan.evaluate(t))[:, :3, 3] / m_per
+    K = arm.fk(key_q)[:, :3, 3] / m_per
+    ax.plot(P[:, 0], P[:, 1], P[:, 2], color="C0", label="tool path")
+    ax.scatter(K[:, 0], K[:, 1], K[:, 2], color="k", s=12, label="keyframes")
+    for p, name in zip(K, plan.names):
+        ax.text(p[0], p[1], p[2], f" {name}", fontsize=7)
+    ax.scatter(*P[0], color="g", s=30, marker="^", label="start")
+    lu = arm.spec.length_unit.value
+    ax.set_xlabel(f"x [{lu}]")
+    ax.set_ylabel(f"y [{lu}]")
+    ax.set_zlabel(f"z [{lu}]")
+    span = np.ptp(P, axis=0).max() / 2 or 1.0
+    mid = (P.max(axis=0) + P.min(axis=0)) / 2
+    ax.set_xlim(mid[0] - span, mid[0] + span)
+    ax.set_ylim(mid[1] - span, mid[1] + span)
+    ax.set_zlim(mid[2] - span, mid[2] + span)
+    ax.legend(fontsize=8)
+    ax.set_title("tool path (world frame)", fontsize=10)
+
+
+def _save(fig: object, path: Path) -> None:
     fmt = path.suffix.lower().lstrip(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".{fmt}", dir=path.parent)
     os.close(fd)

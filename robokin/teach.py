@@ -26,7 +26,7 @@ from robokin.arm import Arm
 from robokin.motion import KeyframeSI, Motion
 from robokin.playback import MotionPlan, plan_motion, resolve_keyframes
 from robokin.postprocess import reduce_capture
-from robokin.session import DEFAULT_RATE_HZ, DEFAULT_TOLERANCE_M, ArmSession, MoveInterruptedError
+from robokin.session import DEFAULT_RATE_HZ, DEFAULT_TOLERANCE_M, ArmSession, MotionError, MoveInterruptedError
 
 DEFAULT_CAPTURE_HZ = 50.0
 PLAY_TOLERANCE_RAD = np.radians(0.5)
@@ -157,6 +157,9 @@ def play_motion(session: ArmSession, motion: Motion, *, speed: float = 1.0, loop
             errors[:] = np.inf
             joint_err[:] = np.inf
             approach = session.move_joints(key_q[0], rate_hz=rate_hz, tolerance_m=tolerance_m)
+            if not approach.reached:  # the spline must start where the arm is
+                raise MotionError(f"the approach to keyframe {plan.names[0]!r} stopped {approach.error_m * 1000:.3g} "
+                                  "mm short of it (blocked?); nothing more was sent", approach.joints)
             seen: list[tuple[float, np.ndarray]] = [(0.0, approach.joints)]
 
             def on_cycle(fraction: float, seen: list = seen, loop: int = loop) -> None:
