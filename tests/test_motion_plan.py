@@ -34,6 +34,17 @@ def test_plan_passes_keyframes_inside_the_limits(k, seed, with_hold):
         holds[1] = 0.4
     plan = plan_motion(OMX, [f"k{i}" for i in range(k)], q, V_MAX, A_MAX, hold_s=holds)
     np.testing.assert_allclose(plan.evaluate(plan.arrive_s), q, atol=1e-9)  # through every keyframe
+    eps = 1e-7  # C2: velocity and acceleration agree on both sides of every keyframe
+    for nu in (1, 2):
+        np.testing.assert_allclose(plan.evaluate(plan.arrive_s[1:-1] - eps, nu),
+                                   plan.evaluate(plan.depart_s[1:-1] + eps, nu), atol=1e-4)
+    np.testing.assert_allclose(plan.evaluate([0.0, plan.duration_s], 2), 0.0, atol=1e-9)  # no jerk at rest
+    # no segment swings past its keyframes (the arm goes where it was shown, no further)
+    t = np.arange(0.0, plan.duration_s, 1e-3)
+    seg = np.clip(np.searchsorted(plan.arrive_s, t, side="right") - 1, 0, k - 2)
+    qt = plan.evaluate(t)
+    lo, hi = np.minimum(q[seg], q[seg + 1]), np.maximum(q[seg], q[seg + 1])
+    assert np.all(qt >= lo - 1e-9) and np.all(qt <= hi + 1e-9)
     np.testing.assert_allclose(plan.evaluate([0.0, plan.duration_s], 1), 0.0, atol=1e-9)  # from and to rest
     v = np.abs(dense(plan, 1)) / V_MAX
     a = np.abs(dense(plan, 2)) / A_MAX
@@ -75,11 +86,18 @@ def test_speed_scales_timing_and_is_refused_beyond_the_limits():
         plan_motion(OMX, names, q, V_MAX, A_MAX, speed=1.5)  # untimed: already at the limits
 
 
-def test_a_spline_that_swings_out_of_the_limits_is_refused():
+def test_a_path_outside_the_limits_is_refused():
     up = OMX.upper[1]
-    q = np.array([[0, up - 0.01, 0, 0], [0, up, 0, 0], [0, up - 0.3, 0, 0]])
+    q = np.array([[0, up - 0.01, 0, 0], [0, up + 0.05, 0, 0], [0, up - 0.3, 0, 0]])
     with pytest.raises(PlanningError, match=r"swings joint 'shoulder' to .* outside its limits"):
         plan_motion(OMX, ["a", "b", "c"], q, V_MAX, A_MAX, t_s=[0.0, 0.3, 3.0])
+
+
+def test_a_keyframe_at_the_limit_is_passed_without_swinging_past_it():
+    up = OMX.upper[1]
+    q = np.array([[0, up - 0.2, 0, 0], [0, up, 0, 0], [0, up - 0.3, 0, 0]])
+    plan = plan_motion(OMX, ["a", "b", "c"], q, V_MAX, A_MAX)
+    assert dense(plan, 0)[:, 1].max() <= up + 1e-12  # a cubic spline through these swings past b
 
 
 def test_timed_keyframes_keep_their_times_and_fill_untimed_ones():
