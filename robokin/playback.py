@@ -364,11 +364,11 @@ def _check_rates(arm: Arm, plan: MotionPlan, pieces: list[Piece], v_max: np.ndar
         return
     kind, over = ("velocity", rv) if rv >= math.sqrt(ra) else ("acceleration", ra)
     j = _worst_joint(pieces, v_max if kind == "velocity" else a_max, kind)
-    fastest = plan.speed / worst
-    what = "the keyframes' times" if timed else "the timing fitted to the limits"
-    raise PlanningError(f"{what} at speed {plan.speed:g} would exceed joint {arm.joint_names[j]!r}'s {kind} "
+    fastest = math.floor((plan.speed / worst + 1e-6) * 1000) / 1000
+    what = ("the keyframes' times at" if timed else "keyframes without t are timed at the limits already;")
+    raise PlanningError(f"{what} speed {plan.speed:g} would exceed joint {arm.joint_names[j]!r}'s {kind} "
                         f"limit by {100 * (over - 1):.0f} %; the fastest that keeps every limit is speed "
-                        f"{math.floor(fastest * 1000) / 1000:g}")
+                        f"{fastest:g}")
 
 
 def _worst_joint(pieces: list[Piece], lim: np.ndarray, kind: str) -> int:
