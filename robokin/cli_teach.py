@@ -19,7 +19,9 @@ from robokin.arm import Arm, load_arm
 from robokin.cli_move import MoveCliError, _common, _progress, _session
 from robokin.motion import Keyframe, Motion, from_si, load_motion, save_motion, unique_name
 from robokin.session import DEFAULT_RATE_HZ, DEFAULT_TOLERANCE_M, ArmSession
-from robokin.teach import DEFAULT_CAPTURE_HZ, capture, play_motion
+
+# robokin.teach (scipy's interpolation) and robokin.postprocess (scipy.signal) are imported by the verbs that
+# use them: every other robokin command starts faster.
 
 
 def _err(message: str, code: int = 2) -> MoveCliError:
@@ -77,6 +79,8 @@ def _record_keyframes(session: ArmSession) -> list[tuple[str, np.ndarray]]:
 
 
 def _capture(session: ArmSession, args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray]:
+    from robokin.teach import capture
+
     stop = threading.Event()
     tty = sys.stdin.isatty()
 
@@ -111,6 +115,8 @@ def cmd_record(args: argparse.Namespace) -> int:
     _positive(args, "rate", "duration")
     if args.keyframes and (args.rate is not None or args.duration is not None):
         raise _err("--keyframes takes no --rate or --duration (those are for a continuous capture)")
+    from robokin.teach import DEFAULT_CAPTURE_HZ
+
     args.rate = args.rate or DEFAULT_CAPTURE_HZ
     out = _out_path(args.output)
     with _session(args) as session:
@@ -143,6 +149,8 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------------------------- play
 def cmd_play(args: argparse.Namespace) -> int:
+    from robokin.teach import play_motion
+
     _positive(args, "speed", "rate", "tolerance")
     if args.loop < 1:
         raise _err(f"--loop must be >= 1, got {args.loop}")

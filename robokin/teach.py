@@ -25,7 +25,6 @@ from drivers.errors import CommunicationError
 from robokin.arm import Arm
 from robokin.motion import KeyframeSI, Motion
 from robokin.playback import MotionPlan, plan_motion, resolve_keyframes
-from robokin.postprocess import reduce_capture
 from robokin.session import DEFAULT_RATE_HZ, DEFAULT_TOLERANCE_M, ArmSession, MotionError, MoveInterruptedError
 
 DEFAULT_CAPTURE_HZ = 50.0
@@ -115,6 +114,8 @@ def motion_keyframes(arm: Arm, motion: Motion) -> list[KeyframeSI]:
     """The motion's keyframes in SI; a capture without keyframes is smoothed and reduced to timed keyframes."""
     if motion.keyframes:
         return motion.keyframes_si(arm)
+    from robokin.postprocess import reduce_capture  # scipy.signal, only for captures
+
     t, q = motion.capture_si(arm)
     tol = np.where([j.is_revolute for j in arm.spec.joints], PLAY_TOLERANCE_RAD, PLAY_TOLERANCE_RAD / 1000)
     kt, kq, _ = reduce_capture(t, q, tol)

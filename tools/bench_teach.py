@@ -15,9 +15,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import robokin  # noqa: E402
-from robokin.playback import plan_motion  # noqa: E402
-from robokin.teach import capture, joint_limits  # noqa: E402
+import robokin
+from robokin.playback import plan_motion
+from robokin.teach import capture, joint_limits
 
 
 def bench_plan(arm: robokin.Arm, counts: list[int], repeats: int = 5) -> None:
