@@ -153,15 +153,17 @@ def play_motion(session: ArmSession, motion: Motion, *, speed: float = 1.0, loop
     done = 0
     message = ""
     q_last = session.read_joints()
+    seen: list[tuple[float, np.ndarray]] = []
     try:
         for loop in range(loops):
             errors[:] = np.inf
             joint_err[:] = np.inf
+            seen = []
             approach = session.move_joints(key_q[0], rate_hz=rate_hz, tolerance_m=tolerance_m)
             if not approach.reached:  # the spline must start where the arm is
                 raise MotionError(f"the approach to keyframe {plan.names[0]!r} stopped {approach.error_m * 1000:.3g} "
                                   "mm short of it (blocked?); nothing more was sent", approach.joints)
-            seen: list[tuple[float, np.ndarray]] = [(0.0, approach.joints)]
+            seen.append((0.0, approach.joints))
 
             def on_cycle(fraction: float, seen: list = seen, loop: int = loop) -> None:
                 if session.last_joints is not None:
@@ -178,6 +180,8 @@ def play_motion(session: ArmSession, motion: Motion, *, speed: float = 1.0, loop
     except MoveInterruptedError as exc:
         message = str(exc)
         q_last = exc.joints
+        if seen:  # the keyframes this loop passed before the stop
+            _passage(arm, plan, key_q, P_key, seen, errors, joint_err)
         worst_err = np.maximum(worst_err, errors)
         worst_joint = np.maximum(worst_joint, joint_err)
     checks = [KeyframeCheck(name, bool(e <= tolerance_m), float(e), float(je))

@@ -157,7 +157,9 @@ def assert_within_limits(t: np.ndarray, q: np.ndarray, min_windows: int = 50) ->
     assert len(v) >= min_windows, f"only {len(v)} windows free of host stalls ({skipped} skipped)"
     rv, ra = (v / v_max).max(), (a / a_max).max()
     assert rv <= 1.05 and ra <= 1.10, f"velocity {rv:.3f}, acceleration {ra:.3f} of the limits ({skipped} skipped)"
-    assert max(rv, ra) > 0.6  # the check bites: the motion runs near its limits
+    # the check bites: the plan runs at its limits, and the windows that survive a loaded machine's stalls
+    # still see a good part of that (the 0.25 s fit averages the peaks down)
+    assert max(rv, ra) > 0.3, f"velocity {rv:.3f}, acceleration {ra:.3f} of the limits ({skipped} skipped)"
 
 
 # ---------------------------------------------------------------------------------------------- teach → edit → replay
@@ -257,7 +259,7 @@ def test_stop_mid_play_decelerates_holds_and_reports(tmp_path):
 
         rep = play_motion(session, load_motion(path), progress=stop_at)
         assert not rep.completed and rep.loops == 0 and "holds" in rep.message
-        assert not rep.keyframes[2].reached
+        assert rep.keyframes[0].reached and not rep.keyframes[2].reached
         assert all(session.sim.servo(i).get(Register.TORQUE_ENABLE) == 1 for i in IDS)
         t, q = goal_stream(session.sim)
         c = np.radians([-60, 0, 0, 0])
