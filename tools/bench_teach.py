@@ -1,5 +1,7 @@
 """Teach-and-replay figures: planning time against the number of keyframes, how close the fitted timing comes to
-the limits (measured on a 0.5 ms sampling, not taken from the planner), and the capture rate on a simulated bus.
+the limits (measured on a 0.5 ms sampling, not taken from the planner), how far the path swings past keyframes
+(against a clamped cubic spline through the same keyframes at the same times), and the capture rate on a
+simulated bus. Keyframes are random inside 60 % of the OpenManipulator-X's joint ranges (seed 0).
 
     .venv/bin/python tools/bench_teach.py [--config configs/openmanipulator_x.yaml] [--capture-s 3]
 """
@@ -20,12 +22,21 @@ from robokin.playback import plan_motion
 from robokin.teach import capture, joint_limits
 
 
+def overshoot_deg(t: np.ndarray, q_t: np.ndarray, arrive: np.ndarray, key_q: np.ndarray) -> float:
+    """How far (deg) the path leaves the range of the two keyframes of its segment, at worst."""
+    seg = np.clip(np.searchsorted(arrive, t, side="right") - 1, 0, len(arrive) - 2)
+    lo, hi = np.minimum(key_q[seg], key_q[seg + 1]), np.maximum(key_q[seg], key_q[seg + 1])
+    return float(np.degrees(max(np.max(lo - q_t), np.max(q_t - hi), 0.0)))
+
+
 def bench_plan(arm: robokin.Arm, counts: list[int], repeats: int = 5) -> None:
+    from scipy.interpolate import CubicSpline
+
     v_max, a_max = joint_limits(arm)
     rng = np.random.default_rng(0)
     print("| keyframes | plan (ms, median of 5) | motion (s) | peak v / limit (0.5 ms samples) | "
-          "peak a / limit |")
-    print("|---:|---:|---:|---:|---:|")
+          "peak a / limit | swing past a keyframe (deg) | clamped cubic spline, same times (deg) |")
+    print("|---:|---:|---:|---:|---:|---:|---:|")
     for k in counts:
         lo, hi = arm.lower * 0.6, arm.upper * 0.6
         q = lo + (hi - lo) * rng.random((k, arm.dof))
@@ -37,7 +48,10 @@ def bench_plan(arm: robokin.Arm, counts: list[int], repeats: int = 5) -> None:
         t = np.arange(0.0, plan.duration_s, 5e-4)
         v = np.max(np.abs(plan.evaluate(t, 1)) / v_max)
         a = np.max(np.abs(plan.evaluate(t, 2)) / a_max)
-        print(f"| {k} | {1000 * np.median(times):.1f} | {plan.duration_s:.2f} | {v:.4f} | {a:.4f} |")
+        ours = overshoot_deg(t, plan.evaluate(t), plan.arrive_s, q)
+        cubic = overshoot_deg(t, CubicSpline(plan.arrive_s, q, bc_type="clamped")(t), plan.arrive_s, q)
+        print(f"| {k} | {1000 * np.median(times):.1f} | {plan.duration_s:.2f} | {v:.4f} | {a:.4f} | {ours:.2f} | "
+              f"{cubic:.1f} |")
 
 
 def bench_capture(config: str, seconds: float) -> None:
