@@ -14,7 +14,7 @@ import numpy as np
 from robokin.arm import Arm
 from robokin.motion import Motion, _umask
 from robokin.playback import MotionPlan
-from robokin.teach import joint_limits, plan_play
+from robokin.teach import arm_limits, plan_play
 
 SAMPLES_PER_S = 200
 
@@ -33,7 +33,7 @@ def plot_motion(motion: Motion, arm: Arm, path: str | Path, *, speed: float = 1.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    v_max, a_max = joint_limits(arm)
+    v_max, a_max = arm_limits(arm)
     _, key_q, plan = plan_play(arm, v_max, a_max, motion, _start_q(arm, motion), speed, enforce=False)
     T = max(plan.duration_s, 1e-3)
     t = np.unique(np.concatenate([np.linspace(0.0, T, max(50, int(T * SAMPLES_PER_S))), plan.arrive_s]))

@@ -6,6 +6,7 @@ read :class:`ServoSpec` and :class:`BusSpec`. Nothing here knows about files or 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -83,6 +84,41 @@ class JointSpec:
         return self.type is JointType.REVOLUTE
 
 
+DIRECTION_MIN_MOVE_RAD = math.radians(5.0)
+"""Servo calibration refuses a direction from a revolute joint that moved less than this between the poses."""
+DIRECTION_MIN_MOVE_M = 0.005
+"""The same for a prismatic joint (m)."""
+
+
+@dataclass(frozen=True)
+class CalibrationPose:
+    """A pose a person puts the arm in for servo calibration: ``joints`` in SI (rad / m), ``say`` how it looks."""
+
+    name: str
+    joints: tuple[float, ...]
+    say: str = ""
+
+
+@dataclass(frozen=True)
+class CalibrationSpec:
+    """The config's ``calibration:`` block. ``file`` is resolved against the config's folder (None: not set);
+    ``poses[0]`` sets the zeros, ``poses[1]`` (if declared) the directions."""
+
+    file: str | None = None
+    poses: tuple[CalibrationPose, ...] = ()
+
+
+@dataclass(frozen=True)
+class SkinSpec:
+    """The optional ``skin:`` of a config (robokin.skin): a tube of ``radius_m`` around every bone (None: a
+    default from the bone lengths), or the triangle mesh at ``mesh_path`` (STL or OBJ, in the config's length
+    unit, in the world frame at the home pose); ``bulge`` is how much the muscles swell at a full bend."""
+
+    radius_m: float | None = None
+    bulge: float = 0.15
+    mesh_path: str | None = None
+
+
 @dataclass(frozen=True)
 class ArmSpec:
     """A whole arm: its DH table, fixed base/tool frames, units it was written in, and its bus.
@@ -102,6 +138,8 @@ class ArmSpec:
     source: str | None = None
     description: str | None = None
     path: str | None = None
+    calibration: CalibrationSpec = field(default_factory=CalibrationSpec)
+    skin: SkinSpec | None = None
 
     @property
     def dof(self) -> int:

@@ -25,7 +25,15 @@ from drivers.errors import CommunicationError
 from robokin.arm import Arm
 from robokin.motion import KeyframeSI, Motion
 from robokin.playback import MotionPlan, plan_motion, resolve_keyframes
-from robokin.session import DEFAULT_RATE_HZ, DEFAULT_TOLERANCE_M, ArmSession, MotionError, MoveInterruptedError
+from robokin.session import (
+    DEFAULT_RATE_HZ,
+    DEFAULT_TOLERANCE_M,
+    ArmSession,
+    MotionError,
+    MoveInterruptedError,
+    joint_limits,
+    joint_mappings,
+)
 
 DEFAULT_CAPTURE_HZ = 50.0
 PLAY_TOLERANCE_RAD = np.radians(0.5)
@@ -104,10 +112,9 @@ class PlayReport:
     message: str = ""
 
 
-def joint_limits(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
-    """(v_max, a_max) per joint, SI, exactly as a session on this arm uses them (no bus opened)."""
-    session = ArmSession(arm, None)  # type: ignore[arg-type]  # the limits need the mappings, not the bus
-    return session.v_max, session.a_max
+def arm_limits(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
+    """(v_max, a_max) per joint, SI, exactly as a session on this arm plans within them (no bus opened)."""
+    return joint_limits(arm.spec, joint_mappings(arm.spec))
 
 
 def motion_keyframes(arm: Arm, motion: Motion) -> list[KeyframeSI]:

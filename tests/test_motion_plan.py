@@ -12,11 +12,11 @@ import robokin
 from robokin.planning import PlanningError
 from robokin.playback import evaluate_pieces, plan_motion, spline_extremes, timed_pieces
 from robokin.postprocess import blend_curves, rdp, reduce_capture, smooth_samples
-from robokin.teach import joint_limits
+from robokin.teach import arm_limits
 from tests.conftest import CONFIGS
 
 OMX = robokin.load_arm(CONFIGS / "openmanipulator_x.yaml")
-V_MAX, A_MAX = joint_limits(OMX)
+V_MAX, A_MAX = arm_limits(OMX)
 
 
 def dense(plan, nu: int, dt: float = 5e-4) -> np.ndarray:

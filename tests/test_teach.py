@@ -19,14 +19,14 @@ import yaml
 
 import robokin
 from drivers.control_table import Register
-from drivers.sim.bus import Clock
-from drivers.sim.pty_server import PtyServer, raise_priority
 from robokin.cli import run
 from robokin.motion import load_motion
 from robokin.session import connect
-from robokin.simulated import sim_bus_for
-from robokin.teach import joint_limits, play_motion
+from robokin.sim_hand import Hand
+from robokin.teach import arm_limits, play_motion
 from tests.conftest import CONFIGS, ROOT
+from tests.test_cli_bus import sim_bus_process
+from tests.trace_helpers import WRITES, load_trace
 
 OMX = CONFIGS / "openmanipulator_x.yaml"
 ARM = robokin.load_arm(OMX)
@@ -37,28 +37,22 @@ GOAL_POSITION = 116
 
 # ---------------------------------------------------------------------------------------------- helpers
 @contextlib.contextmanager
-def pty_sim(tmp_path):
-    """The OMX's servos on a pty (served from a thread of this process, so the test can turn the shafts)."""
-    sim = sim_bus_for(robokin.load_arm_spec(OMX), clock=Clock(1.0))
-    link = str(tmp_path / "omx")
-    server = PtyServer(sim, link)
-
-    def serve() -> None:
-        raise_priority()  # this thread only: replies must beat the SDK's status timeout on a loaded machine
-        server.serve_forever()
-
-    thread = threading.Thread(target=serve, daemon=True)
-    thread.start()
-    try:
-        yield sim, link
-    finally:
-        server.stop()
-        thread.join(timeout=2)
-        server.close()
+def sim_bus(tmp_path):
+    """``robokin sim-bus`` in its own process (served at raised priority, as a user runs it) with the hand socket
+    and the bus trace: (link, hand, trace path)."""
+    link, sock, trace = str(tmp_path / "omx"), str(tmp_path / "hand"), str(tmp_path / "bus.jsonl")
+    with sim_bus_process(link, "--hand", sock, "--trace", trace):
+        yield link, Hand(sock), trace
 
 
-def by_hand(sim, q_deg) -> None:
-    """Turn every shaft (torque off) to the joint values ``q_deg``."""
+def by_hand(hand: Hand, q_deg) -> None:
+    """Turn every shaft (torque off) to the joint values ``q_deg`` (the hand's own check: it is there)."""
+    res = hand.pose(list(q_deg))
+    assert res.held == () and np.allclose(res.q_cfg, q_deg, atol=0.1), res
+
+
+def by_hand_in_process(sim, q_deg) -> None:
+    """The same on an in-process simulated bus."""
     with sim.lock:
         for sid, deg in zip(IDS, q_deg):
             s = sim.servo(sid)
@@ -77,6 +71,12 @@ class Lines:
         for line in stream:
             self.q.put(line)
         self.q.put("")
+
+    def everything(self) -> str:
+        """What was seen plus what is still queued (call once the process has ended)."""
+        while not self.q.empty():
+            self.seen.append(self.q.get())
+        return "".join(self.seen)
 
     def wait_for(self, needle: str, guard_s: float = 90.0) -> str:
         deadline = time.monotonic() + guard_s
@@ -100,7 +100,8 @@ def record_process(link: str, out, *args: str) -> subprocess.Popen:
 
 
 def goal_stream(sim, since: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """(bus times (N,), joint values (N, 4) rad) of every SYNC_WRITE of Goal Position the servos received."""
+    """(bus times (N,), joint values (N, 4) rad) of every SYNC_WRITE of Goal Position an in-process simulated
+    bus received."""
     ts, rows = [], []
     for ins in list(sim.log)[since:]:
         if ins.inst != 0x83 or ins.params[0] | ins.params[1] << 8 != GOAL_POSITION:
@@ -110,6 +111,15 @@ def goal_stream(sim, since: int = 0) -> tuple[np.ndarray, np.ndarray]:
         ts.append(ins.t_s)
         rows.append([(goal[i] - 2048) * 2 * np.pi / 4096 for i in IDS])
     return np.array(ts), np.array(rows)
+
+
+def traced_goals(trace: str, since_s: float = -1.0) -> tuple[np.ndarray, np.ndarray]:
+    """The same from a sim-bus trace file: goal writes that reached every servo, after bus time ``since_s``."""
+    recs = [r for r in load_trace(trace) if r["inst"] in WRITES and r["address"] == GOAL_POSITION
+            and all(str(i) in r["values"] for i in IDS) and r["t"] > since_s]
+    t = np.array([r["t"] for r in recs])
+    q = np.array([[(r["values"][str(i)] - 2048) * 2 * np.pi / 4096 for i in IDS] for r in recs])
+    return t, q
 
 
 STALL_S = 0.02
@@ -152,7 +162,7 @@ def windowed_rates(t: np.ndarray, q: np.ndarray, window_s: float) -> tuple[np.nd
 
 
 def assert_within_limits(t: np.ndarray, q: np.ndarray, min_windows: int = 50) -> None:
-    v_max, a_max = joint_limits(ARM)
+    v_max, a_max = arm_limits(ARM)
     v, a, skipped = windowed_rates(t, q, 0.25)
     assert len(v) >= min_windows, f"only {len(v)} windows free of host stalls ({skipped} skipped)"
     rv, ra = (v / v_max).max(), (a / a_max).max()
@@ -167,14 +177,14 @@ TAUGHT_DEG = [(10.0, -20.0, 30.0, 15.0), (40.0, 0.0, -25.0, 5.0), (-20.0, 15.0, 
 XYZ_Q_DEG = (15.0, -10.0, 20.0, 10.0)
 
 
-def teach(tmp_path, sim, link):
+def teach(tmp_path, hand, link):
     path = tmp_path / "pick.yaml"
     proc = record_process(link, path, "--keyframes")
     err = Lines(proc.stderr)
     try:
         assert "a raised arm falls" in err.wait_for("torque off")
         for deg, name in zip(TAUGHT_DEG, ("pick", "", "place")):
-            by_hand(sim, deg)
+            by_hand(hand, deg)
             proc.stdin.write(name + "\n")
             proc.stdin.flush()
             err.wait_for(f"stored {name or 'k2'}:")
@@ -187,7 +197,6 @@ def teach(tmp_path, sim, link):
     m = load_motion(path)
     assert [k.name for k in m.keyframes] == ["pick", "k2", "place"]
     np.testing.assert_allclose([k.joints for k in m.keyframes], TAUGHT_DEG, atol=0.1)  # what the hand set
-    assert all(sim.servo(i).get(Register.TORQUE_ENABLE) == 0 for i in IDS)
     # add a tool-point keyframe by editing the file, as a user would
     xyz = np.round(ARM.fk(np.radians(XYZ_Q_DEG))[:3, 3] * 1000, 1)
     path.write_text(path.read_text() + f"- name: lift\n  xyz: [{xyz[0]}, {xyz[1]}, {xyz[2]}]\n  hold: 0.3\n")
@@ -200,12 +209,11 @@ def check_passage(q: np.ndarray, xyz_m: np.ndarray) -> None:
     assert np.min(np.linalg.norm(ARM.fk(q)[:, :3, 3] - xyz_m, axis=1)) <= 0.001  # and the tool point
 
 
-def test_teach_by_hand_edit_and_replay_from_another_pose(tmp_path, capsys):
-    with pty_sim(tmp_path) as (sim, link):
-        path, xyz_m = teach(tmp_path, sim, link)
-        by_hand(sim, (-30.0, 20.0, -20.0, 0.0))  # replay from another pose
-        start = np.array([sim.servo(i).get(Register.PRESENT_POSITION) for i in IDS])
-        since = len(sim.log)
+def test_teach_by_hand_edit_and_replay_from_another_pose(tmp_path):
+    with sim_bus(tmp_path) as (link, hand, trace):
+        path, xyz_m = teach(tmp_path, hand, link)
+        by_hand(hand, (-30.0, 20.0, -20.0, 0.0))  # replay from another pose (torque is still off)
+        since = load_trace(trace)[-1]["t"]
         r = subprocess.run([sys.executable, "-m", "robokin", "play", str(path), str(OMX), "--port", link, "--json"],
                            cwd=ROOT, capture_output=True, text=True, timeout=120)
         assert r.returncode == 0, r.stderr
@@ -216,15 +224,14 @@ def test_teach_by_hand_edit_and_replay_from_another_pose(tmp_path, capsys):
         assert [k["name"] for k in data["keyframes"]] == ["pick", "k2", "place", "lift"]
         assert all(k["reached"] and k["error"] <= 2.0 for k in data["keyframes"])  # mm, from read-back
         assert 0 < data["max_velocity_ratio"] <= 1 and 0.99 < data["max_acceleration_ratio"] <= 1
-        t, q = goal_stream(sim, since)
-        first = (np.degrees(q[0]) * TICKS_PER_DEG + 2048).round()
-        assert np.all(np.abs(first - start) <= 1)  # the stream starts where the arm stood: no jump
-        assert np.all(np.max(np.abs(np.diff(q, axis=0)), axis=0) < np.radians(3))  # nor anywhere later
+        t, q = traced_goals(trace, since)
+        np.testing.assert_allclose(np.degrees(q[0]), [-30, 20, -20, 0], atol=0.1)  # starts where it stood
+        assert np.all(np.max(np.abs(np.diff(q, axis=0)), axis=0) < np.radians(3))  # no jump anywhere
         check_passage(q, xyz_m)
-    # the same file on an in-process bus, whose log is stamped by the thread that sends (over the pty a loaded
-    # machine's stalls of the client and the server both blur the timestamps): limits checked here
+        assert_within_limits(t, q, min_windows=20)
+    # the same file on an in-process bus, twice in a row
     with connect(OMX, sim=True) as session:
-        by_hand(session.sim, (35.0, -25.0, 40.0, -10.0))
+        by_hand_in_process(session.sim, (35.0, -25.0, 40.0, -10.0))
         rep = play_motion(session, load_motion(path), loops=2)
         assert rep.completed and rep.loops == 2 and all(k.reached for k in rep.keyframes)
         t, q = goal_stream(session.sim)
@@ -268,55 +275,42 @@ def test_stop_mid_play_decelerates_holds_and_reports(tmp_path):
 
 
 # ---------------------------------------------------------------------------------------------- capture
-def sweep(sim, stop: threading.Event, deg_per_step: float = 0.2) -> None:
-    """A hand sweeping the waist and the elbow, slowly and steadily, until ``stop``."""
-    k = 0
-    while not stop.is_set() and k < 2000:
-        with sim.lock:
-            sim.servo(11).move_by_hand(deg_per_step * TICKS_PER_DEG)
-            sim.servo(13).move_by_hand(-deg_per_step * TICKS_PER_DEG)
-        k += 1
-        time.sleep(0.005)
-
-
 def test_capture_while_the_hand_sweeps_holds_the_rate(tmp_path):
-    with pty_sim(tmp_path) as (sim, link):
+    with sim_bus(tmp_path) as (link, hand, trace):
         path = tmp_path / "wave.yaml"
-        proc = record_process(link, path, "--rate", "50", "--duration", "3")
+        proc = record_process(link, path, "--rate", "50", "--duration", "4")
         err = Lines(proc.stderr)
-        stop = threading.Event()
         try:
-            err.wait_for("torque off")
-            hand = threading.Thread(target=sweep, args=(sim, stop))
-            hand.start()
+            err.wait_for("recording at 50 Hz")
+            swept = hand.sweep(3.0)  # every joint through its range and back, while the recorder runs
             assert proc.wait(timeout=90) == 0, "".join(err.seen)
         finally:
-            stop.set()
             if proc.poll() is None:
                 proc.kill()
         m = load_motion(path)
         t, q = m.samples_t, m.samples_joints
         rate = (len(t) - 1) / (t[-1] - t[0])
         assert rate >= 45, f"{rate:.1f} samples/s"
-        assert m.rate_hz == 50 and t[-1] >= 3.0
-        moved = q[-1] - q[0]
-        assert moved[0] > 5 and moved[2] < -5  # the sweep is in the capture …
-        assert np.all(np.diff(q[:, 0]) >= -0.1) and np.all(np.diff(q[:, 2]) <= 0.1)  # … in order
+        assert m.rate_hz == 50 and t[-1] >= 4.0
+        info = hand.info()["joints"]
+        lower = np.array([j["lower"] for j in info])
+        upper = np.array([j["upper"] for j in info])
+        span = q.max(axis=0) - q.min(axis=0)
+        assert np.all(span > 0.8 * (upper - lower))  # the sweep is in the capture, joint by joint
+        np.testing.assert_allclose(q[-1], swept.q_cfg, atol=0.2)  # and ends where the hand left the arm
 
 
 def test_ctrl_c_during_a_record_leaves_a_valid_file(tmp_path):
-    with pty_sim(tmp_path) as (sim, link):
+    with sim_bus(tmp_path) as (link, hand, trace):
         path = tmp_path / "wave.yaml"
         proc = record_process(link, path, "--rate", "50")
         err = Lines(proc.stderr)
-        stop = threading.Event()
         try:
             err.wait_for("recording at 50 Hz")
-            hand = threading.Thread(target=sweep, args=(sim, stop))
-            hand.start()
+            start = load_trace(trace)[-1]["t"]
             reads = 0
             for _ in range(1200):  # until the recorder has read the servos a good few times (hang guard)
-                reads = sum(1 for i in list(sim.log) if i.inst in (0x82, 0x8A))
+                reads = sum(1 for r in load_trace(trace) if r["t"] > start and "READ" in r["inst"])
                 if reads > 60 or proc.poll() is not None:
                     break
                 time.sleep(0.05)
@@ -324,13 +318,14 @@ def test_ctrl_c_during_a_record_leaves_a_valid_file(tmp_path):
             proc.send_signal(signal.SIGINT)
             assert proc.wait(timeout=60) == 0, "".join(err.seen)
         finally:
-            stop.set()
             if proc.poll() is None:
                 proc.kill()
+        time.sleep(0.2)  # let the reader thread take the last lines
+        assert "Traceback" not in err.everything()
         m = load_motion(path)
         assert len(m.samples_t) > 20 and m.samples_joints.shape[1] == 4
         m.check_arm(ARM)
-        assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temp file left
+        assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".wave")] == []  # no temp file left
 
 
 def test_record_keyframes_from_a_pipe_and_bad_arguments(tmp_path, capsys, monkeypatch):
@@ -414,7 +409,7 @@ def test_blend_cli_timed_and_untimed(tmp_path, capsys):
     assert np.min(np.abs(v[seam, 0])) > 1.0  # the waist keeps moving through the seam: no stop
     ARM.check_q(np.radians(evaluate_pieces(curve, tt, 0, 4)), within_limits=True)
     # the blend can be played inside the limits
-    v_max, a_max = joint_limits(ARM)
+    v_max, a_max = arm_limits(ARM)
     plan = plan_motion(ARM, names, np.radians(kq), v_max, a_max, t_s=list(kt), speed=0.8)
     assert plan.velocity_ratio <= 1 and plan.acceleration_ratio <= 1
     # untimed keyframes are joined (no stop), an overlap for them is refused

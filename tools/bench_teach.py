@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import robokin
 from robokin.playback import plan_motion
-from robokin.teach import capture, joint_limits
+from robokin.teach import arm_limits, capture
 
 
 def overshoot_deg(t: np.ndarray, q_t: np.ndarray, arrive: np.ndarray, key_q: np.ndarray) -> float:
@@ -32,7 +32,7 @@ def overshoot_deg(t: np.ndarray, q_t: np.ndarray, arrive: np.ndarray, key_q: np.
 def bench_plan(arm: robokin.Arm, counts: list[int], repeats: int = 5) -> None:
     from scipy.interpolate import CubicSpline
 
-    v_max, a_max = joint_limits(arm)
+    v_max, a_max = arm_limits(arm)
     rng = np.random.default_rng(0)
     print("| keyframes | plan (ms, median of 5) | motion (s) | peak v / limit (0.5 ms samples) | "
           "peak a / limit | swing past a keyframe (deg) | clamped cubic spline, same times (deg) |")
