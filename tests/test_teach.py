@@ -1,6 +1,6 @@
-"""Teach and replay end to end on the simulated bus: shafts turned by hand (torque off) while `robokin record`
-runs in its own process over a pty; the replay checked from what the servos received (the simulator's log,
-with its own timestamps) and from what they report."""
+"""Teach and replay end to end on the simulated bus: shafts turned by the simulated hand (torque off) while
+`robokin record` runs in its own process on `robokin sim-bus`; the replay checked from what the servos received
+(the bus trace, or an in-process bus's log, with the simulator's own timestamps) and from what they report."""
 
 from __future__ import annotations
 
@@ -124,8 +124,8 @@ def traced_goals(trace: str, since_s: float = -1.0) -> tuple[np.ndarray, np.ndar
 
 STALL_S = 0.02
 """A gap between two goals longer than this while the arm moves is the host stalling (a loaded machine): the
-session then sends the waypoints it missed in a burst, which no plan can smooth (only the servos' own profile
-could). Windows around such stalls are left out of the limit check and counted."""
+servos stood at the last goal meanwhile, which no plan can smooth (only the servos' own profile could).
+Windows around such stalls are left out of the limit check and counted."""
 
 
 def host_stalls(t: np.ndarray, q: np.ndarray) -> list[tuple[float, float]]:
@@ -135,7 +135,7 @@ def host_stalls(t: np.ndarray, q: np.ndarray) -> list[tuple[float, float]]:
     for k in np.flatnonzero(np.diff(t) > STALL_S):
         moving = (k > 0 and step[k - 1] > 0) or (k + 1 < len(step) and step[k + 1] > 0)
         if moving:
-            out.append((t[k], t[k + 1] + 0.1))  # the gap and the catch-up burst after it
+            out.append((t[k], t[k + 1] + 0.1))  # the gap and the resumption after it
     return out
 
 
