@@ -43,8 +43,11 @@ def _r(v: float) -> float:
 def _session(args: argparse.Namespace) -> ArmSession:
     if args.sim and args.port:
         raise MoveCliError("give either --port PATH or --sim, not both", 2)
+    mounting = getattr(args, "sim_mounting", None)
+    if mounting and not args.sim:
+        raise MoveCliError("--sim-mounting needs --sim (it mounts the in-process simulated servos)", 2)
     return connect(args.config, port=args.port, sim=args.sim, baudrate=args.baudrate,
-                   calibration=getattr(args, "calibration", None))
+                   calibration=getattr(args, "calibration", None), sim_mounting=mounting)
 
 
 def _say_setup(args: argparse.Namespace, session: ArmSession) -> None:
@@ -143,9 +146,24 @@ def _report(args: argparse.Namespace, session: ArmSession, rep: MoveReport, verb
         _print_joints(con, session, out["joints"])
     if not rep.reached:
         print(f"robokin {verb}: the tool stopped {out['error']:.3g} {lu} from the target (tolerance "
-              f"{args.tolerance:g} {lu})", file=sys.stderr)
+              f"{args.tolerance:g} {lu}){_short_of_goal(session, rep)}", file=sys.stderr)
         return 1
     return 0
+
+
+def _short_of_goal(session: ArmSession, rep: MoveReport) -> str:
+    """'; joint X (servo N) stopped D short of its goal' for the joint furthest from where the plan put it."""
+    if rep.goal_joints is None:
+        return ""
+    ticks = np.abs(rep.joints - rep.goal_joints) * np.array([m.ticks_per_unit for m in session.mappings])
+    j = int(np.argmax(ticks))
+    if ticks[j] < 3:
+        return ""
+    spec = session.arm.spec
+    unit = spec.angle_unit if spec.joints[j].is_revolute else spec.length_unit
+    gap = abs(rep.joints[j] - rep.goal_joints[j]) / unit.to_si
+    return (f"; joint {spec.joints[j].name!r} (servo {session.ids[j]}) stopped {gap:.3g} {unit.value} short of its "
+            "goal (held by a servo limit, an obstacle or a weak supply?)")
 
 
 def cmd_move(args: argparse.Namespace) -> int:
@@ -218,6 +236,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="machine-readable output only")
     p.add_argument("--calibration", metavar="FILE", help="servo calibration file (default: the config's "
                                                           "calibration.file; see 'robokin calibrate')")
+    p.add_argument("--sim-mounting", metavar="M.yaml", help="with --sim: mount the simulated servos as M.yaml "
+                                                            "says (joints: {NAME: {zero_tick, direction}})")
 
 
 def add_move_verbs(sub: Any) -> None:
