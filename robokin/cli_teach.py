@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from robokin.arm import Arm, load_arm
-from robokin.cli_move import MoveCliError, _common, _progress, _session
+from robokin.cli_move import MoveCliError, _common, _progress, _say_setup, _session
 from robokin.motion import Keyframe, Motion, from_si, load_motion, save_motion, unique_name
 from robokin.session import DEFAULT_RATE_HZ, DEFAULT_TOLERANCE_M, ArmSession
 
@@ -120,6 +120,7 @@ def cmd_record(args: argparse.Namespace) -> int:
     args.rate = args.rate or DEFAULT_CAPTURE_HZ
     out = _out_path(args.output)
     with _session(args) as session:
+        _say_setup(args, session)
         arm = session.arm
         session.torque(False)
         _say(f"{arm.name}: torque off for servos {', '.join(map(str, session.ids))} — a raised arm falls; "
@@ -156,6 +157,7 @@ def cmd_play(args: argparse.Namespace) -> int:
         raise _err(f"--loop must be >= 1, got {args.loop}")
     motion = load_motion(args.motion)
     with _session(args) as session:
+        _say_setup(args, session)
         arm = session.arm
         m_per = arm.spec.length_unit.to_si
         tol_m = DEFAULT_TOLERANCE_M if args.tolerance is None else args.tolerance * m_per

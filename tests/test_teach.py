@@ -246,7 +246,7 @@ def test_play_refuses_before_anything_moves(tmp_path, capsys):
     assert run(["play", str(path), str(OMX), "--sim"]) == 1
     err = capsys.readouterr().err
     assert "exceed joint 'waist''s acceleration limit by" in err and "fastest that keeps every limit is speed" in err
-    assert len(err.strip().splitlines()) == 1
+    assert len([line for line in err.splitlines() if "error" in line]) == 1  # (beside the connect-time setup note)
     path.write_text("arm: openmanipulator_x\nunits: {length: mm}\nkeyframes:\n- {name: far, xyz: [900, 0, 0]}\n")
     with connect(OMX, sim=True) as session:
         before = len(session.sim.log)
