@@ -30,6 +30,7 @@ from drivers.errors import (
     HardwareAlertError,
     NoReplyError,
     PortError,
+    PortNameError,
     RegisterError,
     ServoMismatchError,
     StatusError,
@@ -99,6 +100,9 @@ class DynamixelBus:
             port.openPort()
             if not port.setBaudRate(self.baudrate):
                 raise PortError(f"{self.port_name}: baud rate {self.baudrate} is not supported by dynamixel-sdk")
+        except ValueError as exc:  # pyserial: a URL scheme it does not know
+            raise PortNameError(f"cannot open {self.port_name}: {exc}; give a device path or a pyserial URL "
+                                "(socket://, rfc2217://)") from None
         except (serial.SerialException, OSError) as exc:
             raise PortError(f"cannot open {self.port_name}: {exc}") from None
         self._port = port
@@ -439,8 +443,13 @@ class DynamixelBus:
 
     def reboot(self, servo_id: int) -> None:
         """REBOOT: clears a latched hardware error; torque comes back off."""
-        result, error = self._ph.reboot(self._require(), servo_id)
-        self._check(result, error & 0x7F, servo_id, "reboot")
+        port = self._require()
+
+        def once() -> None:
+            result, error = self._ph.reboot(port, servo_id)
+            self._check(result, error & 0x7F, servo_id, "reboot")
+
+        self._retry(once)
 
     def factory_reset(self, servo_id: int, keep_id: bool = True) -> None:
         """FACTORY_RESET (keeping the id by default)."""

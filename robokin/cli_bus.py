@@ -12,8 +12,9 @@ from rich.table import Table
 
 from drivers.bus import DynamixelBus
 from drivers.control_table import Register
-from drivers.errors import DriverError, RegisterError
+from drivers.errors import DriverError, PortNameError, RegisterError
 from robokin.console import console
+from robokin.doctor import warn_high_latency_once
 
 
 class BusCliError(Exception):
@@ -31,6 +32,7 @@ def _emit(obj: Any) -> None:
 # ---------------------------------------------------------------------------------------------- scan
 def cmd_scan(args: argparse.Namespace) -> int:
     con = console(stderr=True)
+    warn_high_latency_once(args.port)
     with DynamixelBus(args.port, baudrate=args.baudrate, protocol=args.protocol) as bus:
         def progress(rate: int) -> None:
             if not args.json:
@@ -150,4 +152,4 @@ def _servo_checked(args: argparse.Namespace) -> int:
 
 def exit_code(exc: DriverError) -> int:
     """Bad register names and values are bad input (2); everything else on the bus is a failure (1)."""
-    return 2 if isinstance(exc, RegisterError) else 1
+    return 2 if isinstance(exc, RegisterError | PortNameError) else 1

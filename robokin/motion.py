@@ -14,14 +14,11 @@ samples: {t: [0, 0.02, …], joints: [[…], …]}
 Values are kept in the file's units (:class:`Motion` is the document); :meth:`Motion.keyframes_si` and
 :meth:`Motion.capture_si` give SI values for an arm (which joints are angles and which are lengths). Every
 problem is a :class:`MotionFileError` naming the file, the line, the key path and the bad value, as configs do.
-Files are written atomically (temp file + ``os.replace``).
+Files are written atomically (:mod:`robokin.atomic`).
 """
 
 from __future__ import annotations
 
-import contextlib
-import os
-import tempfile
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -31,6 +28,7 @@ import numpy as np
 import yaml
 
 from robokin.arm import Arm
+from robokin.atomic import write_text_atomic
 from robokin.config import _as_mapping, _check_keys, _Ctx, _enum, _line_of, _number, _show, _string
 from robokin.errors import ConfigError
 from robokin.units import AngleUnit, LengthUnit
@@ -361,33 +359,9 @@ def motion_text(motion: Motion) -> str:
                           allow_unicode=True)
 
 
-def write_atomic(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same directory and ``os.replace``: a reader
-    (or a crash) never sees half a file."""
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent if str(p.parent) else ".")
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def save_motion(path: str | Path, motion: Motion) -> None:
     """Write ``motion`` to ``path`` atomically; the result reads back equal (to 6 decimals)."""
-    write_atomic(path, motion_text(motion))
+    write_text_atomic(path, motion_text(motion))
 
 
 def from_si(arm: Arm, *, keyframes: list[tuple[str, np.ndarray]] | None = None, t_s: np.ndarray | None = None,

@@ -4,15 +4,13 @@ the file's extension, written atomically."""
 
 from __future__ import annotations
 
-import contextlib
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from robokin.arm import Arm
-from robokin.motion import Motion, _umask
+from robokin.atomic import write_bytes_atomic
+from robokin.motion import Motion
 from robokin.playback import MotionPlan
 from robokin.teach import arm_limits, plan_play
 
@@ -48,7 +46,7 @@ def plot_motion(motion: Motion, arm: Arm, path: str | Path, *, speed: float = 1.
     fig.suptitle(f"{arm.name}: {Path(motion.path).name if motion.path else 'motion'} — {len(key_q)} keyframes, "
                  f"{plan.duration_s:.2f} s at speed {speed:g}; peak {100 * plan.velocity_ratio:.0f} % of a velocity "
                  f"and {100 * plan.acceleration_ratio:.0f} % of an acceleration limit")
-    _save(fig, Path(path))
+    write_bytes_atomic(path, lambda fh: fig.savefig(fh, format=Path(path).suffix.lower().lstrip("."), dpi=100))
     return note
 
 
@@ -103,17 +101,3 @@ def _plot_path(ax, arm: Arm, plan: MotionPlan, key_q: np.ndarray, t: np.ndarray)
     ax.set_zlim(mid[2] - span, mid[2] + span)
     ax.legend(fontsize=8)
     ax.set_title("tool path (world frame)", fontsize=10)
-
-
-def _save(fig: object, path: Path) -> None:
-    fmt = path.suffix.lower().lstrip(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".{fmt}", dir=path.parent)
-    os.close(fd)
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())
-        fig.savefig(tmp, format=fmt, dpi=100)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise

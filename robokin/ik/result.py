@@ -9,6 +9,7 @@ from enum import Enum
 import numpy as np
 
 from robokin.errors import TargetError
+from robokin.ik import compiled
 
 
 class Solver(str, Enum):
@@ -28,7 +29,8 @@ class IKOptions:
     the same call gives the same answer); ``timeout_s`` bounds the wall time of one solve.
     ``closed_form=False`` skips the closed forms: a numerical search from ``q0`` stays on ``q0``'s branch,
     which IK along a path needs. The LM damping is ``λ = error_damping · ½‖e‖² + damping`` (Sugihara:
-    ``error_damping = 1`` and a small constant ``damping`` = w̄_N).
+    ``error_damping = 1`` and a small constant ``damping`` = w̄_N). ``threads``: worker threads of an
+    ``ik_batch`` on the compiled kernel (0: one per core).
     """
 
     tol_m: float = 1e-6
@@ -43,6 +45,7 @@ class IKOptions:
     solver: Solver = Solver.LM
     seed: int = 0
     closed_form: bool = True
+    threads: int = 0
 
     def __post_init__(self) -> None:
         if not 0 < self.progress <= 1:
@@ -53,6 +56,8 @@ class IKOptions:
         for name in ("damping", "error_damping"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"IKOptions.{name} must be >= 0, got {getattr(self, name)!r}")
+        if int(self.threads) < 0:
+            raise ValueError(f"IKOptions.threads must be >= 0, got {self.threads!r}")
         for name in ("max_iterations", "max_searches", "patience"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"IKOptions.{name} must be >= 1, got {getattr(self, name)!r}")
@@ -78,6 +83,10 @@ class Target:
     @staticmethod
     def from_array(target: np.ndarray) -> Target:
         """A (3,) point or a (4, 4) homogeneous pose → :class:`Target`; anything else is a TargetError."""
+        if type(target) is np.ndarray and target.shape == (4, 4) and target.dtype == np.float64:
+            kernel = compiled.loaded()
+            if kernel is not None and kernel.pose_is_valid(target):  # the same test, compiled
+                return Target(target[:3, 3].copy(), target[:3, :3].copy())
         arr = np.asarray(target, dtype=float)
         if arr.shape == (3,):
             if not math.isfinite(arr[0] + arr[1] + arr[2]):
