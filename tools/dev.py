@@ -6,6 +6,7 @@
     python3 tools/dev.py bench-ik [ARGS]   # run tools/bench_ik.py inside the venv
     python3 tools/dev.py bench-bus [ARGS]  # run tools/bench_bus.py inside the venv
     python3 tools/dev.py bench-move [ARGS] # run tools/bench_move.py inside the venv
+    python3 tools/dev.py soak [ARGS]       # run tools/soak.py inside the venv (10 minutes by default)
 
 The virtual environment lives in ``.venv`` beside ``pyproject.toml``. It is (re)installed whenever
 ``pyproject.toml`` changes, so a fresh clone and an old checkout behave the same.
@@ -65,10 +66,11 @@ def main(argv: list[str]) -> int:
             _say("pytest collected no tests: that is a failure here")
             return 1
         return rc
-    if verb in ("bench-ik", "bench-bus", "bench-move"):
+    if verb in ("bench-ik", "bench-bus", "bench-move", "soak"):
         script = ROOT / "tools" / f"{verb.replace('-', '_')}.py"
         return subprocess.call([str(PY), str(script), *rest], cwd=ROOT, env=env)
-    print(f"unknown verb {verb!r}; choose one of: robokin, test, bench-ik, bench-bus, bench-move", file=sys.stderr)
+    print(f"unknown verb {verb!r}; choose one of: robokin, test, bench-ik, bench-bus, bench-move, soak",
+          file=sys.stderr)
     return 2
 
 

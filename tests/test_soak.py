@@ -1,0 +1,43 @@
+"""tools/soak.py end to end, briefly: a real `robokin sim-bus` subprocess on a pty, two moves, its JSON report."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from tests.conftest import ROOT
+
+SOAK = ROOT / "tools" / "soak.py"
+
+
+def run_soak(*argv: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(SOAK), *argv], capture_output=True, text=True, cwd=ROOT, timeout=300)
+
+
+def test_a_short_soak_completes_its_moves_and_reports_them():
+    r = run_soak("--moves", "2", "--json")
+    assert r.returncode == 0, r.stderr
+    report = json.loads(r.stdout)
+    assert report["moves"] == 2 and report["moves_limit"] == 2
+    assert report["cycles"] > 0 and report["cycle_intervals"] > 0
+    assert 0 <= report["deadline_misses"] <= report["cycle_intervals"]
+    assert sum(report["cycle_histogram"].values()) == report["cycle_intervals"]
+    assert report["deadline_s"] == 0.02 and report["rate_hz"] == 100
+    assert report["failed_moves"] == len(report["failures"]) <= 2
+    for f in report["failures"]:  # a failure says what, where and when
+        assert f["message"] and f["move"] in (0, 1) and f["cycle"] >= 0
+    assert set(report["max_following_error"]) == {"waist_deg", "shoulder_deg", "elbow_deg", "forearm_roll_deg",
+                                                  "wrist_angle_deg", "wrist_rotate_deg"} or report["failed_moves"] == 2
+    assert report["retries"] >= 0
+    mem = report["memory"]
+    assert mem["rss_end_kib"] > 0 and "traced_growth_kib" in mem and isinstance(mem["top_growth"], list)
+    assert report["extended_mode_set_on"] == [1, 6, 8]  # the ±180° joints need Extended Position Control
+    assert report["summary"].startswith("soak ") and "2 moves" in report["summary"]
+    assert report["summary"] in r.stderr and "Traceback" not in r.stderr
+
+
+def test_bad_arguments_exit_2_with_one_line():
+    for argv in (["--minutes", "0"], ["--rate", "-5"], ["--moves", "0"], ["--config", "/nonexistent.yaml"]):
+        r = run_soak(*argv)
+        assert r.returncode == 2 and "Traceback" not in r.stderr and r.stdout == ""
