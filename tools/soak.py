@@ -25,6 +25,9 @@ Measured:
 - memory: this process's RSS (``/proc/self/status``) and tracemalloc's traced total and top growth, from the
   end of the first minute (or of the first sixth of a shorter run) to the end.
 
+``--retries N`` and ``--sdk-latency-ms MS`` are what-ifs (the bus's retries; the latency timer dynamixel-sdk's
+packet timeout allows for) to measure a proposed fix from outside.
+
 Progress goes to stderr, one line a minute; the summary line last. Exit 0 when the soak ran (whatever it found:
 the report says), 1 when it could not run (sim-bus did not start, the session did not connect), 2 on bad
 arguments.
