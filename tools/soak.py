@@ -25,8 +25,9 @@ Measured:
 - memory: this process's RSS (``/proc/self/status``) and tracemalloc's traced total and top growth, from the
   end of the first minute (or of the first sixth of a shorter run) to the end.
 
-``--retries N`` and ``--sdk-latency-ms MS`` are what-ifs (the bus's retries; the latency timer dynamixel-sdk's
-packet timeout allows for) to measure a proposed fix from outside.
+``--retries N``, ``--sdk-latency-ms MS`` and ``--no-timeout-while-waiting`` are what-ifs (the bus's retries; the
+latency timer dynamixel-sdk's packet timeout allows for; no timeout while a reply waits in the port) that measure
+a proposed fix from outside.
 
 Progress goes to stderr, one line a minute; the summary line last. Exit 0 when the soak ran (whatever it found:
 the report says), 1 when it could not run (sim-bus did not start, the session did not connect), 2 on bad
@@ -234,6 +235,17 @@ def prepare_servos(config: Path, link: str) -> list[int]:
     return changed
 
 
+def no_timeout_while_waiting(session: ArmSession) -> None:
+    """What-if (fix 2 in BENCHMARKS.md): the session's port says "not timed out" while bytes are waiting."""
+    port = session.bus._port  # the driver's URLPortHandler, an instance of the SDK's PortHandler
+    timed_out = port.isPacketTimeout
+
+    def is_packet_timeout() -> bool:
+        return False if port.ser.in_waiting else timed_out()
+
+    port.isPacketTimeout = is_packet_timeout
+
+
 def following_in_units(session: ArmSession, f: np.ndarray | None) -> dict[str, float]:
     """Per joint: deg for revolute joints, mm for prismatic ones."""
     if f is None:
@@ -334,6 +346,8 @@ def soak(args: argparse.Namespace) -> dict:
                 session.bus.retries = args.retries
             if args.sdk_latency_ms is not None:  # read by the SDK's setPacketTimeout at every packet
                 sdk_port_handler.LATENCY_TIMER = args.sdk_latency_ms
+            if args.no_timeout_while_waiting:
+                no_timeout_while_waiting(session)
             run = run_moves(session, proc, args, stats)
     finally:
         if args.tracemalloc:
@@ -350,7 +364,8 @@ def soak(args: argparse.Namespace) -> dict:
                "load_start": [round(x, 2) for x in load_start],
                "load_end": [round(x, 2) for x in os.getloadavg()], "nice": os.nice(0), "tracemalloc": args.tracemalloc}
     return {"config": str(args.config), "rate_hz": args.rate, "faults": args.faults, "minutes": args.minutes,
-            "moves_limit": args.moves, "sdk_latency_ms": sdk_port_handler.LATENCY_TIMER, **stats.report(),
+            "moves_limit": args.moves, "sdk_latency_ms": sdk_port_handler.LATENCY_TIMER,
+            "no_timeout_while_waiting": args.no_timeout_while_waiting, **stats.report(),
             **run, "extended_mode_set_on": prepared, "machine": machine}
 
 
@@ -392,6 +407,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--sdk-latency-ms", type=float, metavar="MS",
                     help="what-if: the latency timer dynamixel-sdk's packet timeout allows for (its LATENCY_TIMER, "
                          "16 ms for an FTDI adapter's default; a pty has none). Default: the SDK's own")
+    ap.add_argument("--no-timeout-while-waiting", action="store_true",
+                    help="what-if: the port declares no packet timeout while reply bytes are waiting in it "
+                         "(dynamixel-sdk polls, then checks the clock: a host off the CPU in between times out)")
     ap.add_argument("--no-tracemalloc", dest="tracemalloc", action="store_false",
                     help="do not trace allocations (tracemalloc slows every allocation)")
     ap.add_argument("--json", action="store_true", help="print the whole report as JSON on stdout")
