@@ -42,6 +42,7 @@ import json
 import os
 import platform
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -360,6 +361,7 @@ def soak(args: argparse.Namespace) -> dict:
                 proc.kill()
                 proc.wait()
         log.close()
+        shutil.rmtree(tmp, ignore_errors=True)
     machine = {"python": platform.python_version(), "platform": platform.platform(), "cpus": os.cpu_count(),
                "load_start": [round(x, 2) for x in load_start],
                "load_end": [round(x, 2) for x in os.getloadavg()], "nice": os.nice(0), "tracemalloc": args.tracemalloc}
