@@ -117,9 +117,11 @@ class Shafts:
 def sim_bus_for(spec: ArmSpec, faults: Faults | None = None, clock: Clock | None = None,
                 wire_timing: bool = False, mounting: Mounting | None = None) -> SimBus:
     """A :class:`SimBus` with the arm's servos (ids and models from the config), every joint at true value 0:
-    its shaft at the config's zero tick, or at the mounting's."""
+    its shaft at the config's zero tick, or at the mounting's. Each servo is set up as the config needs, as a
+    real arm is before use: its baud rate, and extended position mode where the joint's range leaves one turn."""
     baudrate, protocol = bus_settings(spec)
     shafts = {s.servo_id: s for s in Shafts(spec, mounting)}
+    multi_turn = {m.servo_id for m in joint_mappings(spec, every_joint=False) if m.needs_extended_mode}
     servos = []
     for i, joint in enumerate(spec.joints):
         if joint.servo is None:
@@ -130,6 +132,8 @@ def sim_bus_for(spec: ArmSpec, faults: Faults | None = None, clock: Clock | None
                               path=spec.path, key=f"joints[{i}].servo.model")
         s = SimServo(m, joint.servo.id, position_ticks=shafts[joint.servo.id].ticks(0.0))
         s.set(Register.BAUD_RATE, baud_register_value(s, baudrate))
+        if joint.servo.id in multi_turn and 4 in m.operating_modes:
+            s.set(Register.OPERATING_MODE, 4)
         servos.append(s)
     if not servos:
         raise ConfigError("no joint has a servo: nothing to simulate", path=spec.path, key="joints")

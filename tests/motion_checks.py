@@ -33,7 +33,7 @@ def goal_stream(sim, mappings: list[JointMapping], since: int = 0) -> tuple[np.n
 TICK_RAD = 2 * np.pi / 4096
 
 
-def rounding_allowance(w_s: float = 0.2, tick: float = TICK_RAD) -> tuple[float, float]:
+def rounding_allowance(w_s: float = 0.25, tick: float = TICK_RAD) -> tuple[float, float]:
     """How much one-tick rounding of the goals can add to :func:`windowed`'s velocity and acceleration."""
     return tick / w_s, 2 * tick / w_s ** 2
 
@@ -65,7 +65,7 @@ def _fits(t: np.ndarray, q: np.ndarray, w_s: float) -> tuple[np.ndarray, np.ndar
     return np.array(vs).reshape(-1, n), np.array(acs).reshape(-1, n)
 
 
-def windowed(t: np.ndarray, q: np.ndarray, w_s: float = 0.2, gap_s: float = 0.02
+def windowed(t: np.ndarray, q: np.ndarray, w_s: float = 0.25, gap_s: float = 0.02
              ) -> tuple[np.ndarray, np.ndarray]:
     """(|velocity| max per joint, |acceleration| max per joint) of the goal stream on its own clock, from
     quadratic fits over windows of ``w_s`` seconds inside each stall-free :func:`segments` piece; velocity

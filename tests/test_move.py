@@ -60,8 +60,8 @@ def test_goal_stream_respects_velocity_and_acceleration_limits(tmp_path):
         assert rep.reached
         t, q = goal_stream(session.sim, session.mappings)
         assert len(q) > 50
-        v, a = windowed(t, q, 0.2)  # over 200 ms windows of the simulator's own clock
-        dv, da = rounding_allowance(0.2)
+        v, a = windowed(t, q, 0.25)  # over 250 ms windows of the simulator's own clock
+        dv, da = rounding_allowance(0.25)
         v_lim = np.radians([60, 45])
         a_lim = np.radians([120, 90])
         # the plan peaks at the limits; packets reach the bus with a few ms of jitter against the host's clock
@@ -111,8 +111,8 @@ def test_servo_that_stops_answering_mid_move_stops_the_move():
             session.move_to(np.array([0.15, 0.1, 0.12]), progress=go_silent)
         session.sim.faults.silent.clear()
         t, q = goal_stream(session.sim, session.mappings)
-        v, a = windowed(t, q, 0.2)
-        dv, da = rounding_allowance(0.2)
+        v, a = windowed(t, q, 0.25)
+        dv, da = rounding_allowance(0.25)
         assert np.all(v <= session.v_max * 1.05 + dv) and np.all(a <= session.a_max * 1.1 + da)
         held = [session.sim.servo(i).get(Register.GOAL_POSITION) for i in (11, 12, 14)]
         last = [session.mappings[k].to_ticks(q[-1, k]) for k in (0, 1, 3)]

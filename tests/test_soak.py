@@ -32,7 +32,7 @@ def test_a_short_soak_completes_its_moves_and_reports_them():
     assert report["retries"] >= 0
     mem = report["memory"]
     assert mem["rss_end_kib"] > 0 and "traced_growth_kib" in mem and isinstance(mem["top_growth"], list)
-    assert report["extended_mode_set_on"] == [1, 6, 8]  # the ±180° joints need Extended Position Control
+    assert report["extended_mode_set_on"] == []  # sim-bus sets up the ±180° joints in Extended Position mode
     assert report["summary"].startswith("soak ") and "2 moves" in report["summary"]
     assert report["summary"] in r.stderr and "Traceback" not in r.stderr
 

@@ -224,8 +224,8 @@ def start_sim_bus(config: Path, link: str, faults: str, log) -> subprocess.Popen
 
 def prepare_servos(config: Path, link: str) -> list[int]:
     """What ``check()`` asks of a user first: a joint whose range spans a whole turn (the WidowX's ±180° waist,
-    forearm roll and wrist rotate) needs Extended Position Control (Operating Mode 4); the simulated servos
-    start in mode 3. Set it, torque off, on those servos only; returns their ids."""
+    forearm roll and wrist rotate) needs Extended Position Control (Operating Mode 4). ``robokin sim-bus`` sets
+    its servos up so; a real arm may not be. Set it, torque off, on those servos only; returns their ids."""
     changed = []
     with connect(config, port=link, check=False) as s:
         for m in s.mappings:
