@@ -78,4 +78,4 @@ def add_panel_verbs(sub: Any) -> None:
                    help="address to bind (default 127.0.0.1; any other needs the printed token)")
     p.add_argument("--http-port", type=int, default=8080, metavar="N",
                    help="HTTP port (default 8080; the next free one if taken; 0: any free port)")
-    p.set_defaults(func=cmd_panel)
+    p.set_defaults(func=cmd_panel, remote=None, connect=None)  # a local arm only (cli_move._session asks)

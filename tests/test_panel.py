@@ -247,3 +247,69 @@ def test_stop_pressed_while_a_move_is_planned_still_stops_it():
             assert np.linalg.norm(p - [0.15, 0.15, 0.1]) > 0.05  # nowhere near the target
         finally:
             panel.close()
+
+
+# ---------------------------------------------------------------------------------------------- skin
+def test_panel_skin_follows_the_servo_joints_as_robokin_skin_deforms_them(session):
+    """The live arm's skin layer, fed the joints read back from the servos, carries exactly the vertices of
+    robokin.skin's own deformation (a separate binding of the same config) at those joints."""
+    from robokin.panel import Panel
+    from robokin.panel.scene import ArmView
+    from robokin.panel.skin_view import SkinLayer
+    from robokin.skin_mesh import skin_for_arm
+
+    arm = session.arm
+    reference = skin_for_arm(arm)  # what `robokin plot --skin` draws
+    panel = Panel(session, http_port=0)
+    try:
+        scene = panel._server.scene
+        view = ArmView(scene, arm, "skin_test")
+        view.skin = SkinLayer(scene, panel.skin, "skin_test")
+        q0 = session.read_joints()
+        view.update(q0)
+        assert view.skin.handle is None and not panel.skin.bound  # off by default: nothing bound or sent
+        view.skin.set_enabled(True)
+        assert view.skin.shown
+        np.testing.assert_allclose(view.skin.vertices_m, reference.deform(q0), rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(view.skin.handle.faces, reference.faces)
+        for q_goal in (np.radians([35.0, -40.0, 50.0, 30.0]), np.radians([-60.0, 20.0, -30.0, -45.0])):
+            session.move_joints(q_goal, rate_hz=100.0)
+            q = session.read_joints()  # over the bus, as the live loop reads them
+            np.testing.assert_allclose(q, servo_joints(session), atol=1e-12)
+            view.update(q)
+            V_ref = reference.deform(servo_joints(session))
+            np.testing.assert_allclose(view.skin.vertices_m, V_ref, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(view.skin.handle.vertices, V_ref, rtol=0, atol=1e-6)  # sent as float32
+            assert np.abs(V_ref - reference.deform(q0)).max() > 0.05  # the skin really moved with the arm
+        view.set_visible(False)  # hidden with its arm drawing: no work while hidden...
+        V_hidden = view.skin.vertices_m
+        view.update(q0)
+        assert not view.skin.handle.visible and view.skin.vertices_m is V_hidden
+        view.set_visible(True)  # ...and it catches up when shown again
+        assert view.skin.handle.visible
+        np.testing.assert_allclose(view.skin.vertices_m, reference.deform(q0), rtol=0, atol=1e-9)
+    finally:
+        panel.close()
+
+
+def test_panel_skin_takes_the_config_skin_options_and_a_bad_mesh_leaves_it_off(tmp_path):
+    import robokin
+    from robokin.errors import RobokinError
+    from robokin.panel.skin_view import PanelSkin, SkinLayer
+    from robokin.skin import Skin, Tube
+
+    cfg = tmp_path / "arm.yaml"
+    cfg.write_text(OMX.read_text() + "skin: {radius: 20, bulge: 0.4}\n")  # mm, like the rest of the config
+    arm = robokin.load_arm(cfg)
+    skin = PanelSkin(arm).skin()
+    assert skin.tube_radius_m == pytest.approx(0.020) and skin.bulge == 0.4
+    q = np.radians([10.0, -50.0, 70.0, 20.0])
+    np.testing.assert_allclose(PanelSkin(arm).vertices(q), Skin.tube(arm, Tube(0.020), bulge=0.4).deform(q),
+                               rtol=0, atol=1e-9)
+    (tmp_path / "bad.stl").write_bytes(b"solid x\n garbage\n")
+    cfg.write_text(OMX.read_text() + "skin: {mesh: bad.stl}\n")
+    layer = SkinLayer(None, PanelSkin(robokin.load_arm(cfg)), "arm")  # never reaches the scene
+    with pytest.raises(RobokinError, match=r"bad\.stl.*skin\.mesh|skin\.mesh.*bad\.stl"):
+        layer.set_enabled(True)
+    layer.update(q)
+    assert layer.handle is None and not layer.shown

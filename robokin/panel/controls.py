@@ -18,6 +18,7 @@ from robokin.errors import RobokinError
 from robokin.panel.motions_ui import MotionsTab
 from robokin.panel.registers import read_table, reboot, table_markdown, writable_names, write_register
 from robokin.panel.scene import ArmView, _wxyz
+from robokin.panel.skin_view import SkinLayer
 from robokin.transforms import pose_from_xyz_rpy, rpy_from_rotation
 
 if TYPE_CHECKING:
@@ -91,6 +92,8 @@ class ClientPanel:
                        position=tuple(self.arm.frames(q)[0, :3, 3]))
         self.live = ArmView(scene, self.arm, "arm")
         self.ghost = ArmView(scene, self.arm, "ghost", ghost=True)
+        self.live.skin = SkinLayer(scene, self.panel.skin, "arm")
+        self.ghost.skin = SkinLayer(scene, self.panel.skin, "ghost", ghost=True)
         self.ghost.set_visible(False)
         T = self.arm.fk(q)
         self.gizmo = scene.add_transform_controls("/target", scale=0.25 * self.arm.reach_m,
@@ -104,6 +107,9 @@ class ClientPanel:
     def _build_arm_tab(self, q: np.ndarray) -> None:
         gui = self.client.gui
         self.readout = gui.add_markdown("")
+        self.skin_box = gui.add_checkbox("skin", False, hint="the soft skin (the config's skin: key, else a tube), "
+                                                            "deformed live with the joints; on the ghost too")
+        self.skin_box.on_update(self._on_skin)
         with gui.add_folder("Torque"):
             self.torque_on = gui.add_button("Torque on", hint="Goal = Present first: nothing jumps")
             self.torque_off = gui.add_button("Torque off", hint="a raised arm falls: support it", color="red")
@@ -230,6 +236,23 @@ class ClientPanel:
             self.show("arm", self.panel.torque(event.client_id, on), False)
         except (RobokinError, DriverError, RuntimeError) as exc:
             self.show("arm", str(exc), True)
+
+    def _on_skin(self, event) -> None:
+        """Show or hide the skin on this page (any page may: it moves nothing). The first tick binds it."""
+        on = bool(self.skin_box.value)
+        try:
+            for layer in (self.live.skin, self.ghost.skin):
+                assert layer is not None
+                layer.set_enabled(on)
+        except RobokinError as exc:  # e.g. an unreadable skin.mesh: nothing is shown
+            self.skin_box.value = False
+            self.show("arm", f"skin: {exc}", True)
+            return
+        if on:
+            skin = self.panel.skin.skin()
+            kind = f"mesh {self._spec.skin.mesh_path}" if skin.tube_radius_m is None and self._spec.skin else \
+                f"tube of radius {self.panel.fmt_length(skin.tube_radius_m or 0.0)}"
+            self.show("arm", f"skin: {kind}, {skin.n_vertices} vertices, bulge {skin.bulge:g}", False)
 
     def _on_slider(self, event) -> None:
         if event.client is None:

@@ -6,10 +6,15 @@ Everything is in the world frame in metres (viser's scene units); the scene's up
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from viser.transforms import SO3
 
 from robokin.arm import Arm
+
+if TYPE_CHECKING:
+    from robokin.panel.skin_view import SkinLayer
 
 LIVE_LINK_RGB = (60, 110, 200)
 GHOST_LINK_RGB = (250, 150, 30)
@@ -43,8 +48,11 @@ def axis_segments(axes: np.ndarray, origins: np.ndarray, half_length_m: float) -
 class ArmView:
     """The 3D handles of one arm drawing (live or ghost) on a viser scene (a server's or a client's).
 
-    ``update(q)`` moves every handle; nothing is sent when ``q`` has not changed.
+    ``update(q)`` moves every handle; nothing is sent when ``q`` has not changed. ``skin`` (a
+    :class:`~robokin.panel.skin_view.SkinLayer`, if given one) follows the drawing's joints and visibility.
     """
+
+    skin: SkinLayer | None = None
 
     def __init__(self, scene, arm: Arm, name: str, *, ghost: bool = False, labels: bool = True) -> None:
         self.arm = arm
@@ -89,6 +97,8 @@ class ArmView:
             h.wxyz = _wxyz(F[i, :3, :3])
         for j, h in enumerate(self.labels):
             h.position = origins[j]
+        if self.skin is not None:
+            self.skin.update(q)
 
     def show_path(self, points_m: np.ndarray | None) -> None:
         """Draw the tool's planned path (ghost only): points (N, 3), or hide it with None."""
@@ -105,3 +115,5 @@ class ArmView:
             h.visible = visible
         if not visible and self.path is not None:
             self.path.visible = False
+        if self.skin is not None:
+            self.skin.set_arm_visible(visible)

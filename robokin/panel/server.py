@@ -32,6 +32,7 @@ import viser
 from drivers.errors import DriverError
 from robokin.errors import RobokinError
 from robokin.panel.controls import ClientPanel
+from robokin.panel.skin_view import PanelSkin
 from robokin.session import DEFAULT_RATE_HZ, ArmSession, MotionError, MoveInterruptedError
 
 DEFAULT_LIVE_RATE_HZ = 25.0
@@ -146,6 +147,8 @@ class Panel:
         self.live_rate_hz = live_rate_hz
         self.motion_dir = motion_dir or Path.cwd()
         self.runner = MotionRunner(self._report, self._after_motion)
+        self.skin = PanelSkin(self.arm)
+        """The arm's soft skin, bound the first time a page ticks "skin"; shared by every page."""
         self._report_cbs: list[Callable[[str, str, bool], None]] = []
         self._views: dict[int, ClientPanel] = {}
         self._views_lock = threading.RLock()
