@@ -352,3 +352,46 @@ def test_motion_file_loads_plays_and_records(page, panel, tmp_path):
     saved = load_motion(out, session.arm)
     np.testing.assert_allclose(saved.keyframes[-1].q, servo_joints(session), atol=1e-5)
     page.shot("motion")
+
+
+def _skin_pixels(rgb: np.ndarray) -> int:
+    """Pixels of the skin's colour (robokin.plot's flesh tone, lit or shaded): warm, with green and blue in the
+    tone's proportions; not the white-grey background, the blue links, the red buttons or the orange ghost."""
+    r, g, b = (rgb[..., i] for i in range(3))
+    r1 = np.maximum(r, 1.0)
+    return int(np.count_nonzero((r > 80) & (r - b > 25) & (g / r1 > 0.62) & (g / r1 < 0.92)
+                                & (b / r1 > 0.4) & (b / r1 < 0.75)))
+
+
+def test_skin_checkbox_draws_the_deformed_skin_on_the_live_arm(page, panel):
+    from PIL import Image
+
+    from robokin.skin_mesh import skin_for_arm
+
+    page.tab("Arm")
+    canvas = page.page.locator("canvas").first.bounding_box()
+    gui = page.page.get_by_role("tablist").first.bounding_box()
+    assert canvas and gui
+    scene_only = {**canvas, "width": gui["x"] - canvas["x"] - 20}  # the 3D view left of the GUI panel
+
+    def scene() -> np.ndarray:
+        png = page.page.screenshot(clip=scene_only)
+        return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
+
+    box = page.row("skin").locator("input[type=checkbox]").first
+    assert not box.is_checked()  # off by default
+    before = scene()
+    n_before = _skin_pixels(before)  # a few: the edges of orange ghost lines on white
+    box.dispatch_event("click")  # as Page.click: no wait for input frames
+    page.text("skin: tube of radius")
+    after, = wait_for(lambda: (lambda a: (a,) if _skin_pixels(a) > n_before + 500 else None)(scene()),
+                      f"the skin's colour on 500 more pixels of the 3D view than the {n_before} before")
+    changed = np.count_nonzero(np.abs(after - before).max(axis=2) > 40)
+    assert changed > 500, changed
+    page.shot("skin")
+    view = panel.views()[0]  # what the page was sent is robokin.skin's deformation at the servos' joints
+    np.testing.assert_allclose(view.live.skin.vertices_m, skin_for_arm(panel.arm).deform(servo_joints(panel.session)),
+                               rtol=0, atol=1e-9)
+    box.dispatch_event("click")
+    wait_for(lambda: _skin_pixels(scene()) < n_before + 50, "the skin to go when the box is unticked")
+    assert page.errors == []
