@@ -223,12 +223,24 @@ def step_range(job: CalibrationJob, trackers: dict[str, RangeTracker]) -> Calibr
     """Store the tracked ranges (shifted by whole turns to the zero tick) and collect the warnings."""
     cal = need_zero(job)
     joints = {}
+    still = [_did_not_move(job, i, trackers[j.name]) for i, j in enumerate(job.spec.joints)]
+    if any(still):
+        raise CalibrationError("range: " + "; ".join(s for s in still if s) + "; move every joint through its "
+                               f"whole range while the step reads (the file is unchanged: {job.path})")
     for i, j in enumerate(job.spec.joints):
         jc = cal.joints[j.name]
         rng = trackers[j.name].range_near(jc.zero_tick)
         joints[j.name] = replace(jc, range_ticks=rng)
         job.warnings += range_warnings(j.name, job.mapping(i, jc), rng, j.limits, job.show(i))
     return job.save(replace(cal, joints=joints), "range")
+
+
+def _did_not_move(job: CalibrationJob, i: int, tracker: RangeTracker) -> str | None:
+    """Why joint ``i``'s tracked range cannot be a range (it moved less than a few degrees), or None."""
+    j, m = job.spec.joints[i], job.base[i]
+    need = DIRECTION_MIN_MOVE_RAD if j.is_revolute else DIRECTION_MIN_MOVE_M
+    moved = (tracker.hi - tracker.lo) / m.ticks_per_unit
+    return None if moved >= need else f"joint {j.name!r} moved only {job.show(i)(moved)} (at least {job.show(i)(need)})"
 
 
 def write_servos(job: CalibrationJob) -> dict[str, dict[str, list[int]]]:
