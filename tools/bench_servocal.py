@@ -95,7 +95,8 @@ def main() -> None:
             results = [trial(cfg, m, sigma, rng) for m in mountings]
             if sigma == args.pose_error[0]:
                 print(f"First mounting, pose error σ = {sigma:g}°:\n")
-                print("| joint | hidden zero [ticks] | recovered [ticks] | error [ticks] | hidden dir | recovered dir |")
+                print("| joint | hidden zero [ticks] | recovered [ticks] | error [ticks] | hidden dir "
+                      "| recovered dir |")
                 print("|---|---|---|---|---|---|")
                 for n, (hz, rz, hd, rd) in results[0].items():
                     print(f"| {n} | {hz} | {rz} | {rz - hz:+d} | {hd:+d} | {rd:+d} |")
@@ -104,7 +105,8 @@ def main() -> None:
             right = sum(hd == rd for r in results for _, _, hd, rd in r.values())
             rows.append((sigma, np.median(err), err.max(), err.max() / TICKS_PER_DEG,
                          right, err.size))
-        print("| pose error σ [deg/joint] | zero error median [ticks] | worst [ticks] | worst [deg] | directions right |")
+        print("| pose error σ [deg/joint] | zero error median [ticks] | worst [ticks] | worst [deg] "
+              "| directions right |")
         print("|---|---|---|---|---|")
         for sigma, med, worst, worst_deg, right, n in rows:
             print(f"| {sigma:g} | {med:.1f} | {worst:.0f} | {worst_deg:.2f} | {right}/{n} |")
