@@ -20,6 +20,7 @@ from pathlib import Path
 
 import dynamixel_sdk as sdk
 import numpy as np
+import pytest
 import yaml
 
 from robokin.arm import load_arm
@@ -154,6 +155,18 @@ def max_sweep_step_ticks(reads_t: list[float]) -> float:
     return max(np.diff(reads_t), default=math.inf) * speed
 
 
+def hold_the_ends(bus: Bus) -> None:
+    """The hand holds every joint at its lower limit, at 0, at its upper limit and at 0 again, each until the
+    range step has read it twice: a sweep read every 20 ms can turn back between two reads, short of a limit.
+    Each hop is less than half a turn, so the step can tell which way the shafts went."""
+    hand = Hand(bus.hand)
+    joints = hand.info()["joints"]
+    for q in ([j["lower"] for j in joints], [0.0] * len(joints), [j["upper"] for j in joints], [0.0] * len(joints)):
+        since = len(load_trace(bus.trace))
+        assert hand.pose(q).held == ()
+        wait_reads(bus.trace, since, 2)
+
+
 def range_step_while_sweeping(cfg: Path, bus: Bus, cal: Path) -> dict:
     """``calibrate --step range`` in a child process while ``sim-hand sweep`` moves every joint through its
     limits; Enter (stdin) ends the step once the sweep is done. A range is only defined when the shaft turns
@@ -168,7 +181,7 @@ def range_step_while_sweeping(cfg: Path, bus: Bus, cal: Path) -> dict:
             wait_reads(bus.trace, since, 2)  # the step is reading
             sweep = robokin("sim-hand", bus.hand, "sweep", "--duration", SWEEP_S, "--json")
             assert sweep.returncode == 0 and json.loads(sweep.stdout)["held"] == [], sweep.stderr
-            wait_reads(bus.trace, len(load_trace(bus.trace)), 2)  # it has seen the arm back where it started
+            hold_the_ends(bus)
             out, err = step.communicate("\n", timeout=GUARD_S)
         finally:
             if step.poll() is None:
@@ -194,8 +207,8 @@ def uncalibrated_misses(where: Path, out: dict) -> None:
         with mounted_omx(where, MAIN) as bus:
             misses = []
             for target in TARGETS_MM:
-                done = robokin("move", OMX, *target, "--port", bus.link, "--json")
-                assert done.returncode in (0, 1), done.stderr  # arrived by its own readings, or stopped
+                rep = robokin_json("move", OMX, *target, "--port", bus.link)
+                assert rep["reached"], rep  # by its own readings it arrived: only the shafts tell
                 misses.append(float(np.linalg.norm(true_tool_mm(bus.link, MAIN) - target)))
             out["misses"] = misses
     except BaseException as exc:  # reported by the test thread
@@ -245,7 +258,7 @@ def calibrate_and_move(tmp_path: Path) -> None:
         waist = out["joints"]["waist"]
         lo, hi = waist["range_ticks"]  # one range across the seam, not two pieces at 0 and 4095
         assert lo < MAIN.zero_tick("waist") < TURN <= hi
-        assert waist["range"][0] < -150 and waist["range"][1] > 150
+        assert waist["range"] == pytest.approx([-162, 162], abs=0.1)  # the limits, read across the seam
         assert any(w.startswith("waist: the range") and "seam" in w for w in out["warnings"])
 
         # a one-turn servo cannot drive across its seam: the connect check refuses first and names the fix
@@ -255,9 +268,10 @@ def calibrate_and_move(tmp_path: Path) -> None:
         assert refused.returncode == 1 and len(err.splitlines()) == 1, err
         assert "servo 11 (waist): Operating Mode is 3" in err
         assert f"robokin servo {bus.link} 11 set operating_mode 4" in err
-        sent = [r for r in load_trace(bus.trace)[since:] if r["inst"] in WRITES and r["address"] in (64, 116)]
-        assert not any(v for r in sent for v in r["values"].values() if r["address"] == 64) and not [
-            r for r in sent if r["address"] == 116]  # no torque on, no goal: nothing moved
+        sent = [r for r in load_trace(bus.trace)[since:] if r["inst"] in WRITES]
+        torque_on = [r for r in sent if r["address"] == 64 and any(r["values"].values())]
+        goals = [r for r in sent if r["address"] == 116]
+        assert not torque_on and not goals  # refused before anything could move
         fix = robokin("servo", bus.link, 11, "set", "operating_mode", 4)  # the fix, as a user would
         assert fix.returncode == 0, fix.stderr
 
