@@ -28,6 +28,7 @@ from robokin.cli_panel import add_panel_verbs
 from robokin.cli_plot import add_plot_verbs
 from robokin.cli_remote import add_remote_verbs
 from robokin.cli_sim import add_sim_verbs
+from robokin.cli_teach import add_teach_verbs
 from robokin.console import console
 from robokin.errors import ConfigError, JointValueError, RobokinError, TargetError
 from robokin.ik.result import IKOptions, Solver
@@ -348,6 +349,7 @@ def build_parser() -> _Parser:
     add_doctor_verbs(sub)
     add_remote_verbs(sub)
     add_panel_verbs(sub)
+    add_teach_verbs(sub)
     return p
 
 
