@@ -416,9 +416,9 @@ class DynamixelBus:
     def _status_packets(self, port, ids: list[int], size: int, timeout_ms: float | None = None
                         ) -> tuple[dict[int, tuple[int, list[int]]], int]:
         """Status packets after a sync read, parsed by the SDK as they arrive: ({id: (error byte, data)}, the
-        result that ended the wait). Stops when every id has answered, when the last in ``ids`` has (servos
-        answer in list order, so any still missing was lost), or when the packet timeout (``timeout_ms``,
-        default the SDK's) is up."""
+        result that ended the wait). Stops when every id has answered or the packet timeout (``timeout_ms``,
+        default the SDK's) is up. (Stopping early once the last id has answered would let a late reply to the
+        previous request end the wait before this request's replies are read.)"""
         if timeout_ms is not None:
             port.setPacketTimeoutMillis(timeout_ms)
         want = set(ids)
@@ -428,10 +428,8 @@ class DynamixelBus:
             rx, result = self._ph.rxPacket(port, False)
             if result == sdk.COMM_SUCCESS:
                 sid = rx[_PKT_ID]
-                if sid in want:
+                if sid in want:  # (a late reply to the last request may come first: the newer one overwrites it)
                     replies[sid] = (rx[_PKT_ERROR], rx[_PKT_ERROR + 1:_PKT_ERROR + 1 + size])
-                if sid == ids[-1]:
-                    break  # servos answer in list order: the last has spoken, so any still missing was lost
             elif result == sdk.COMM_RX_TIMEOUT or port.isPacketTimeout():
                 break  # (a corrupt packet: read on while time is left)
         return replies, result
