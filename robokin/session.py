@@ -117,7 +117,8 @@ class MoveReport:
 
 @dataclass
 class _Fault:
-    """Why a stream is stopping early, and which servo must no longer be driven along the plan."""
+    """Why a stream is stopping early; ``hold_ticks``: where a blocked servo is held instead of following the
+    deceleration."""
 
     message: str
     servo_id: int | None = None
@@ -427,10 +428,9 @@ class ArmSession:
             st.clock.stop()
         step = st.clock.step(dt)
         goals = self._goal_ticks(step.q, st.q0)
-        if st.fault is not None and st.fault.servo_id is not None:  # that servo is gone, or holds where it stuck
-            del goals[st.fault.servo_id]
-            if st.fault.hold_ticks is not None:
-                goals[st.fault.servo_id] = st.fault.hold_ticks
+        if st.fault is not None and st.fault.hold_ticks is not None:  # a blocked joint holds where it stuck
+            goals[st.fault.servo_id] = st.fault.hold_ticks
+        # (a silent servo still gets the deceleration: if it hears, it stops smoothly with the others)
         self._write_goals(goals)
         t_now = time.perf_counter()
         cycle = t_now - st.t_sent if st.sent else 0.0
