@@ -149,9 +149,33 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------------- play
-def cmd_play(args: argparse.Namespace) -> int:
+def play_result(session: ArmSession, rep: Any) -> dict[str, Any]:
+    """What ``robokin play --json`` prints for a :class:`robokin.teach.PlayReport` (errors in config units)."""
+    m_per = session.arm.spec.length_unit.to_si
+    return {"completed": rep.completed,
+            "keyframes": [{"name": k.name, "reached": k.reached,
+                           "error": None if not math.isfinite(k.error_m) else round(k.error_m / m_per, 6)}
+                          for k in rep.keyframes],
+            "duration_s": round(rep.duration_s, 3), "max_velocity_ratio": round(rep.max_velocity_ratio, 6),
+            "max_acceleration_ratio": round(rep.max_acceleration_ratio, 6), "loops": rep.loops}
+
+
+def run_play(session: ArmSession, motion: Motion, *, speed: float = 1.0, loops: int = 1,
+             rate_hz: float = DEFAULT_RATE_HZ, tolerance_m: float = DEFAULT_TOLERANCE_M,
+             progress: Any = None) -> tuple[dict[str, Any], str]:
+    """Play ``motion`` on ``session`` (refusing a motion for another arm first): (what ``robokin play --json``
+    prints, why it stopped if it did). ``robokin play`` and the served ``play`` query both run this."""
     from robokin.teach import play_motion
 
+    if loops < 1:
+        raise _err(f"loop must be >= 1, got {loops}")
+    motion.check_arm(session.arm)
+    rep = play_motion(session, motion, speed=speed, loops=loops, rate_hz=rate_hz, tolerance_m=tolerance_m,
+                      progress=progress)
+    return play_result(session, rep), rep.message
+
+
+def cmd_play(args: argparse.Namespace) -> int:
     _positive(args, "speed", "rate", "tolerance")
     if args.loop < 1:
         raise _err(f"--loop must be >= 1, got {args.loop}")
@@ -162,34 +186,33 @@ def cmd_play(args: argparse.Namespace) -> int:
         m_per = arm.spec.length_unit.to_si
         tol_m = DEFAULT_TOLERANCE_M if args.tolerance is None else args.tolerance * m_per
         motion.check_arm(arm)
-        prog, cb = _progress(not args.json and sys.stderr.isatty())
-        try:
-            if prog:
-                prog.start()
-            rep = play_motion(session, motion, speed=args.speed, loops=args.loop, rate_hz=args.rate,
-                              tolerance_m=tol_m, progress=cb)
-        finally:
-            if prog:
-                prog.stop()
+        if not isinstance(session, ArmSession):  # a served arm (--remote) plays the file's text on its server
+            out = session.play(Path(args.motion).read_text(encoding="utf-8"), speed=args.speed, loops=args.loop,
+                               rate_hz=args.rate, tolerance_m=tol_m)
+            message = "stopped on the server: the arm decelerated and holds"
+        else:
+            prog, cb = _progress(not args.json and sys.stderr.isatty())
+            try:
+                if prog:
+                    prog.start()
+                out, message = run_play(session, motion, speed=args.speed, loops=args.loop, rate_hz=args.rate,
+                                        tolerance_m=tol_m, progress=cb)
+            finally:
+                if prog:
+                    prog.stop()
     lu = arm.spec.length_unit.value
-    out = {"completed": rep.completed,
-           "keyframes": [{"name": k.name, "reached": k.reached,
-                          "error": None if not math.isfinite(k.error_m) else round(k.error_m / m_per, 6)}
-                         for k in rep.keyframes],
-           "duration_s": round(rep.duration_s, 3), "max_velocity_ratio": round(rep.max_velocity_ratio, 6),
-           "max_acceleration_ratio": round(rep.max_acceleration_ratio, 6), "loops": rep.loops}
     if args.json:
         sys.stdout.write(json.dumps(out, indent=2) + "\n")
     else:
-        state = "played" if rep.completed else "stopped"
-        print(f"{arm.name}: {state} {args.motion} ({len(rep.keyframes)} keyframes, {rep.loops} loop(s), "
-              f"{rep.duration_s:.2f} s; at most {100 * rep.max_velocity_ratio:.0f} % of a velocity limit and "
-              f"{100 * rep.max_acceleration_ratio:.0f} % of an acceleration limit)")
+        state = "played" if out["completed"] else "stopped"
+        print(f"{arm.name}: {state} {args.motion} ({len(out['keyframes'])} keyframes, {out['loops']} loop(s), "
+              f"{out['duration_s']:.2f} s; at most {100 * out['max_velocity_ratio']:.0f} % of a velocity limit "
+              f"and {100 * out['max_acceleration_ratio']:.0f} % of an acceleration limit)")
         for k in out["keyframes"]:
             err = "never reached" if k["error"] is None else f"error {k['error']:.3g} {lu}"
             print(f"  {k['name']:<16} {'passed' if k['reached'] else 'MISSED'} ({err})")
-    if not rep.completed:
-        _say(f"robokin play: {rep.message}")
+    if not out["completed"]:
+        _say(f"robokin play: {message}")
         return 130
     missed = [k["name"] for k in out["keyframes"] if not k["reached"]]
     if missed:

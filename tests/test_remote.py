@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -304,3 +305,79 @@ def test_access_control_lets_an_operator_move_but_not_torque_and_refuses_strange
                 connect("robokin/acl", zenoh_config="intruder.json5", timeout_s=1.0)
         finally:
             os.chdir(cwd)
+
+
+PLAY_MOTION = """\
+arm: openmanipulator_x
+units: {length: mm, angle: deg}
+keyframes:
+  - {name: left, joints: [30, -20, 20, 0]}
+  - {name: right, joints: [-30, -10, 30, 10], hold: 0.3}
+  - {name: middle, joints: [0, 10, -10, 20]}
+"""
+
+
+def test_play_a_motion_file_on_a_served_arm(tmp_path):
+    """The served ``play``: the file's text in, ``robokin play --json``'s output back; the keyframes checked from
+    the server's published read-back (every keyframe here is a point of rest: the approach's end, a hold, the
+    end), refusals typed with their exit code, one motion at a time, stop interrupts it."""
+    from robokin.errors import ConfigError
+    from robokin.remote.protocol import exit_code_of
+
+    port = free_port()
+    path = tmp_path / "MOTION.yaml"
+    path.write_text(PLAY_MOTION)
+    key = np.array([[30, -20, 20, 0], [-30, -10, 30, 10], [0, 10, -10, 20]], dtype=float)
+    with served(OMX, "--sim", "--listen", ep(port)) as proc:
+        arm = attach("robokin/openmanipulator_x", port, proc)
+        try:
+            seen: list[list[float]] = []
+            arm.on_sample(lambda msg: seen.append(msg["joints"]))
+            r = subprocess.run([sys.executable, "-m", "robokin", "play", str(path), "--remote",
+                                "robokin/openmanipulator_x", "--connect", ep(port), "--json"], cwd=ROOT,
+                               capture_output=True, text=True, timeout=120)
+            assert r.returncode == 0, r.stderr
+            import json
+
+            out = json.loads(r.stdout)
+            assert set(out) == {"completed", "keyframes", "duration_s", "max_velocity_ratio",
+                                "max_acceleration_ratio", "loops"}
+            assert out["completed"] and out["loops"] == 1
+            assert [k["name"] for k in out["keyframes"]] == ["left", "right", "middle"]
+            assert all(k["reached"] for k in out["keyframes"]), out
+            assert 0 < out["max_velocity_ratio"] <= 1 + 1e-6 and 0 < out["max_acceleration_ratio"] <= 1 + 1e-6
+            # from the server's read-back of the servos, not from the reply: each keyframe passed, in order
+            q = np.array(seen)
+            hits = [int(np.argmin(np.max(np.abs(q - k), axis=1))) for k in key]
+            assert [float(np.max(np.abs(q[i] - k))) for i, k in zip(hits, key)] == pytest.approx([0, 0, 0], abs=0.5)
+            assert hits == sorted(hits)
+            assert np.allclose(arm.pose()["joints"], key[-1], atol=0.2)  # a second, independent query
+            # bad motion text: exit 2 refusals, one line naming the line and key; nothing moves
+            for text, fragment in (("keyframes: [\n", "YAML syntax error"),
+                                   (PLAY_MOTION.replace("[30, -20", "[30, -200"), "keyframes[0].joints[1]"),
+                                   (PLAY_MOTION.replace("openmanipulator_x", "ur5"), "taught on 'ur5'")):
+                with pytest.raises(ConfigError, match=re.escape(fragment)) as exc:
+                    arm.play(text)
+                assert exit_code_of(exc.value) == 2 and "\n" not in str(exc.value)
+            with pytest.raises(BadRequestError, match="unknown key"):
+                arm._query("play", {"motion": PLAY_MOTION, "fast": True})
+            with pytest.raises(BadRequestError, match="motion"):
+                arm._query("play", {"speed": 0.5})
+            assert np.allclose(arm.pose()["joints"], key[-1], atol=0.2)
+            # one motion at a time: a second play (or a move) while one plays is refused; stop interrupts it
+            th, box = in_thread(lambda: arm.play(PLAY_MOTION, speed=0.5, loops=3))
+            wait_for(lambda: arm.latest and arm.latest["moving"], "the play under way")
+            with pytest.raises(BusyError, match="refused"):
+                arm.play(PLAY_MOTION)
+            with pytest.raises(BusyError, match="refused"):
+                arm.move_joints(np.radians([0, 0, 0, 0]))
+            assert arm.stop()
+            th.join(DEADLINE_S)
+            assert "error" not in box, box
+            stopped = box["value"]
+            assert stopped["completed"] is False and stopped["loops"] < 3
+            assert not all(k["reached"] for k in stopped["keyframes"])  # the interrupted loop missed some
+            wait_for(lambda: arm.latest and not arm.latest["moving"], "the arm holding")
+            assert arm.move_joints(np.radians([0, 0, 0, 0])).reached  # the slot is free again
+        finally:
+            arm.close()

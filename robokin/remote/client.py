@@ -266,6 +266,18 @@ class RemoteArm:
         self._pace(req, rate_hz, duration_s, tolerance_m)
         return self._report(self._query("home", req, timeout_s=MOTION_TIMEOUT_S, motion=True))
 
+    def play(self, motion: Any, *, speed: float = 1.0, loops: int = 1, rate_hz: float = DEFAULT_RATE_HZ,
+             tolerance_m: float = DEFAULT_TOLERANCE_M) -> dict[str, Any]:
+        """Play a motion (a MOTION.yaml file's text, or a :class:`robokin.motion.Motion`) on the server, as
+        ``robokin play`` does; returns what ``robokin play --json`` prints (``completed`` is False after a stop)."""
+        if not isinstance(motion, str):
+            from robokin.motion import motion_text
+
+            motion = motion_text(motion)
+        req: dict[str, Any] = {"motion": motion, "speed": speed, "loop": loops}
+        self._pace(req, rate_hz, None, tolerance_m)
+        return self._query("play", req, timeout_s=MOTION_TIMEOUT_S, motion=True)
+
     def stop(self) -> bool:
         """Decelerate and hold a running move or target stream; True if something was moving."""
         return bool(self._query("stop").get("stopped"))

@@ -8,6 +8,9 @@ Under a served arm's key ``K`` (default ``robokin/<config name>``):
 - ``K/alive``   a liveliness token while the server runs;
 - queryables ``K/move``, ``K/pose``, ``K/home``, ``K/torque``, ``K/stop``, ``K/play``, ``K/info`` (config name and
   text, joint names, units, servo ids), ``K/stream`` (the jog/follow stream's state and measured lag);
+  ``K/play`` takes a motion file's text, ``{"motion": "<MOTION.yaml text>", "speed"?: F, "loop"?: N, "rate"?: Hz,
+  "tolerance"?: length}`` (as ``robokin play``'s flags) and replies, when it ends, with what ``robokin play --json``
+  prints;
 - ``K/target``  a stream of joint targets (``{"joints": [...], "t": s}``) the server follows through a
   rate-limited filter, holding when it goes stale.
 
@@ -115,12 +118,13 @@ def error_payload(exc: BaseException, joints_cfg: list[float] | None = None) -> 
 
 def _error_classes() -> dict[str, type[BaseException]]:
     import drivers.errors as de
+    from robokin.motion import MotionFileError
     from robokin.planning import PlanningError
     from robokin.session import MotionError, MoveInterruptedError
 
     classes: list[type[BaseException]] = [
-        ConfigError, JointValueError, TargetError, RobokinError, PlanningError, MotionError, MoveInterruptedError,
-        RemoteError, NotServedError, ArmGoneError, BusyError, RefusedError, BadRequestError]
+        ConfigError, MotionFileError, JointValueError, TargetError, RobokinError, PlanningError, MotionError,
+        MoveInterruptedError, RemoteError, NotServedError, ArmGoneError, BusyError, RefusedError, BadRequestError]
     classes += [c for c in vars(de).values() if isinstance(c, type) and issubclass(c, de.DriverError)]
     return {c.__name__: c for c in classes}
 

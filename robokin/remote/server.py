@@ -31,6 +31,7 @@ from robokin.transforms import pose_from_xyz_rpy
 DEFAULT_PUBLISH_HZ = 50.0
 MOVE_KEYS = {"xyz", "rpy", "linear", "speed", "duration", "rate", "tolerance"}
 JOINT_MOVE_KEYS = {"joints", "duration", "rate", "tolerance"}
+PLAY_KEYS = {"motion", "speed", "loop", "rate", "tolerance"}
 
 
 def _numbers(value: Any, n: int | None, what: str) -> list[float]:
@@ -73,6 +74,8 @@ class ArmServer:
         self._slot = threading.Lock()
         """The one motion slot: a move, home, play, torque change or target stream holds it."""
         self._closing = threading.Event()
+        self._running = threading.Event()
+        """Set while a queried motion (move, home, play) runs in its thread."""
         self._torque_on = self._read_torque()
         self._torque_read_s = time.monotonic()
         self.stream = TargetStream(session, stale_s=stale_s, acquire=lambda: self._slot.acquire(blocking=False),
@@ -200,18 +203,22 @@ class ArmServer:
             doing = "a target stream follows its targets" if self.stream.active else "a move is running"
             raise BusyError(f"{what} refused: {doing}; one command moves the arm at a time (send stop first)")
 
-    def _motion(self, query: Any, what: str, run: Callable[[], Any]) -> None:
-        """Claim the slot (or refuse), run ``run() -> MoveReport`` in a thread, reply with the move's JSON."""
+    def _motion(self, query: Any, what: str, run: Callable[[], Any],
+                result: Callable[[Any], dict[str, Any]] | None = None) -> None:
+        """Claim the slot (or refuse), run ``run()`` in a thread, reply with ``result(its return)`` (default: a
+        MoveReport as ``robokin move --json`` prints it)."""
         self._claim(what)
+        self._running.set()
 
         def work() -> None:
             try:
                 rep = run()
                 self._torque_on = True
-                self._reply(query, move_result(self.session, rep))
+                self._reply(query, result(rep) if result is not None else move_result(self.session, rep))
             except Exception as exc:
                 self._reply_err(query, exc)
             finally:
+                self._running.clear()
                 self._slot.release()
                 query.drop()
 
@@ -276,13 +283,42 @@ class ArmServer:
         self._reply(query, {"torque": on, "ids": self.session.ids})
 
     def _q_stop(self, query: Any) -> None:
-        was = self.session.moving
+        was = self.session.moving or self._running.is_set()
         self.session.stop()
+        if self._running.is_set():  # it may be between two moves (planning; a play's approach and spline)
+            threading.Thread(target=self._stop_until_idle, name="robokin-stop", daemon=True).start()
         was = self.stream.stop(wait=False) or was
         self._reply(query, {"stopped": was})
 
+    def _stop_until_idle(self) -> None:
+        """Stop every move the running motion starts until it ends (a stop asked between two moves is kept)."""
+        while self._running.is_set() and not self._closing.is_set():
+            if self.session.moving:
+                self.session.stop()
+            time.sleep(0.002)
+
     def _q_play(self, query: Any) -> None:
-        raise RobokinError("play: this robokin has no motion-file playback yet (robokin.motion)")
+        """Play a motion file's text ``{"motion": "<MOTION.yaml>", "speed"?, "loop"?, "rate"?, "tolerance"?}``
+        as ``robokin play`` does; replies with what ``robokin play --json`` prints."""
+        from robokin.cli_teach import run_play
+        from robokin.motion import parse_motion_text
+
+        req = self._request(query, "play")
+        _only(req, PLAY_KEYS, "play")
+        text = req.get("motion")
+        if not isinstance(text, str) or not text.strip():
+            raise BadRequestError('play: give {"motion": "<the MOTION.yaml file\'s text>"} (and "speed", "loop", '
+                                  '"rate", "tolerance")')
+        loops = req.get("loop", 1)
+        if isinstance(loops, bool) or not isinstance(loops, int) or loops < 1:
+            raise BadRequestError(f"loop must be a whole number >= 1, got {loops!r}")
+        speed = _positive(req, "speed") or 1.0
+        rate, _, tol = self._pace(req)
+        s = self.session
+        motion = parse_motion_text(text, "motion")
+        motion.check_arm(s.arm)  # a motion for another arm, or outside the limits: refused before the slot
+        self._motion(query, "play", lambda: run_play(s, motion, speed=speed, loops=loops, rate_hz=rate,
+                                                     tolerance_m=tol), result=lambda res: res[0])
 
     def _q_info(self, query: Any) -> None:
         s = self.session
