@@ -8,10 +8,11 @@ import pytest
 
 from drivers.control_table import Register
 from robokin.cli import run
-from robokin.errors import ConfigError
-from robokin.panel.motions import Keyframe, Motion, load_motion, plan_motion, save_motion
+from robokin.motion import from_si, load_motion, save_motion
+from robokin.panel.motions import PlayError, play, preview, with_keyframe
 from robokin.panel.registers import read_table, writable_names, write_register
 from robokin.panel.scene import arm_geometry, axis_segments, link_segments
+from robokin.planning import PlanningError
 from robokin.session import connect
 from tests.conftest import CONFIGS
 from tests.test_panel_browser import servo_joints, wait_for
@@ -43,64 +44,85 @@ def test_scene_links_join_the_dh_frame_origins_and_axes_sit_on_the_joints(sessio
 
 # ---------------------------------------------------------------------------------------------- motions
 MOTION = """\
-name: wave
 arm: openmanipulator_x
+units: {length: mm, angle: deg}
 keyframes:
-  - joints: [30, -20, 20, 0]
-  - joints: [-30, -20, 20, 0]
-    duration: 2.0
-  - joints: [0, 0, 0, 0]
+  - {name: left, joints: [30, -20, 20, 0]}
+  - {name: over, xyz: [200, 0, 150]}
+  - {name: right, joints: [-30, -20, 20, 0], hold: 0.2}
+  - {name: rest, joints: [0, 0, 0, 0]}
 """
 
 
-def test_motion_file_round_trips_and_plans_inside_the_limits_through_every_keyframe(session, tmp_path):
+def test_recorded_keyframes_join_the_motion_in_its_own_units_and_save_as_motion_yaml(session, tmp_path):
+    arm = session.arm
+    q1, q2 = np.radians([10.0, -20.0, 30.0, 5.0]), np.radians([-15.0, 5.0, 10.0, -5.0])
+    m = with_keyframe(with_keyframe(None, arm, q1), arm, q2, name="k1")
+    assert m.units == {"length": "mm", "angle": "deg"} and [k.name for k in m.keyframes] == ["k1", "k1-2"]
+    np.testing.assert_allclose(m.keyframes[1].joints, [-15, 5, 10, -5])  # the config's units (deg)
+    path = tmp_path / "rad.yaml"  # a file in radians stays in radians
+    path.write_text("arm: openmanipulator_x\nunits: {angle: rad}\nkeyframes:\n  - {name: k2, joints: [0, 0.1, 0, 0]}\n")
+    m = with_keyframe(load_motion(path), arm, q1)
+    assert m.units["angle"] == "rad" and [k.name for k in m.keyframes] == ["k2", "k2-2"]
+    np.testing.assert_allclose(m.keyframes[1].joints, q1)
+    save_motion(path, m)
+    back = load_motion(path)
+    assert "units: {length: m, angle: rad}" in path.read_text()
+    np.testing.assert_allclose([k.q for k in back.keyframes_si(arm)], [[0, 0.1, 0, 0], q1], atol=1e-6)
+    capture = from_si(arm, t_s=np.array([0.0, 0.1]), q=np.array([q1, q2]), rate_hz=10.0)
+    with pytest.raises(PlayError, match="capture"):
+        with_keyframe(capture, arm, q1)
+
+
+def test_the_preview_is_the_play_plan_through_every_keyframe_inside_the_limits(session, tmp_path):
+    arm = session.arm
     path = tmp_path / "MOTION.yaml"
     path.write_text(MOTION)
-    arm = session.arm
-    m = load_motion(path, arm)
-    assert m.name == "wave" and len(m.keyframes) == 3 and m.keyframes[1].duration_s == 2.0
-    np.testing.assert_allclose(m.keyframes[0].q, np.radians([30, -20, 20, 0]))
-    out = tmp_path / "saved.yaml"
-    save_motion(m, out, arm)
-    m2 = load_motion(out, arm)
-    for a, b in zip(m.keyframes, m2.keyframes):
-        np.testing.assert_allclose(a.q, b.q, atol=1e-9)
-        assert a.duration_s == b.duration_s
     q0 = np.zeros(arm.dof)
-    traj = plan_motion(m, arm, q0, session.v_max, session.a_max, 100.0)
-    np.testing.assert_allclose(traj.q[0], q0)
-    for kf in m.keyframes:  # every keyframe is a waypoint
-        assert np.min(np.max(np.abs(traj.q - kf.q), axis=1)) < 1e-12
+    plan, traj = preview(session, load_motion(path), q0)
+    assert plan.names == ("left", "over", "right", "rest")
+    np.testing.assert_allclose(traj.q[0], np.radians([30, -20, 20, 0]), atol=1e-12)  # from the first keyframe
+    for k in (0, 2, 3):  # the joint keyframes are waypoints; the xyz one puts the tool on its point
+        assert np.min(np.max(np.abs(traj.q - plan.key_q[k]), axis=1)) < 1e-12
+    tool = arm.fk(traj.q)[:, :3, 3]
+    assert np.min(np.linalg.norm(tool - [0.2, 0.0, 0.15], axis=1)) < 1e-4
     assert np.all(np.diff(traj.t_s) > 0)
     assert np.all(np.abs(traj.velocities()) <= session.v_max * 1.02)
     assert np.all(np.abs(traj.accelerations()) <= session.a_max * 1.1)
     assert np.all((traj.q >= arm.lower - 1e-12) & (traj.q <= arm.upper + 1e-12))
+    fast = tmp_path / "fast.yaml"  # timed faster than the joints can go: the reason, nothing planned
+    fast.write_text("arm: openmanipulator_x\nkeyframes:\n  - {name: a, joints: [-60, 0, 0, 0]}\n"
+                    "  - {name: b, joints: [60, 0, 0, 0], t: 0.1}\n")
+    with pytest.raises(PlanningError, match="fastest that keeps every limit is speed"):
+        preview(session, load_motion(fast), q0)
 
 
-@pytest.mark.parametrize("text, fragment", [
-    ("keyframes: []\n", "at least one keyframe"),
-    ("keyframes:\n  - joints: [1, 2]\n", "keyframes[0].joints: 4 numbers (waist, shoulder, elbow, wrist)"),
-    ("keyframes:\n  - joints: [0, 0, 500, 0]\n", "keyframes[0].joints[2]: elbow = 500 is outside its limits"),
-    ("keyframes:\n  - {joints: [0, 0, 0, 0], duration: -1}\n", "duration must be > 0 s"),
-    ("arm: ur5\nkeyframes:\n  - joints: [0, 0, 0, 0]\n", "the motion is for arm 'ur5'"),
-    ("frames: []\n", "a 'keyframes' list"),
-    ("keyframes: [\n", "not valid YAML"),
-])
-def test_bad_motion_files_fail_on_one_line_naming_the_key(session, tmp_path, text, fragment):
-    path = tmp_path / "m.yaml"
-    path.write_text(text)
-    with pytest.raises(ConfigError) as exc:
-        load_motion(path, session.arm)
-    assert fragment in str(exc.value) and "\n" not in str(exc.value)
+def test_a_motion_played_from_the_panel_passes_its_keyframes_on_the_servos_and_stop_holds(session, tmp_path):
+    import threading
 
-
-def test_a_played_motion_ends_at_its_last_keyframe_on_the_servos(session):
     arm = session.arm
-    m = Motion("m", (Keyframe(np.radians([20.0, -10.0, 10.0, 0.0])), Keyframe(np.radians([-10.0, 0.0, 5.0, 5.0]))))
-    traj = plan_motion(m, arm, session.read_joints(), session.v_max, session.a_max, 100.0)
-    rep = session.follow(traj, arm.fk(traj.q[-1])[:3, 3], tolerance_m=0.002, rate_hz=100.0)
-    assert rep.reached
-    np.testing.assert_allclose(servo_joints(session), m.keyframes[-1].q, atol=np.radians(0.2))
+    path = tmp_path / "MOTION.yaml"
+    path.write_text(MOTION)
+    motion = load_motion(path)
+    assert play(session, motion).startswith("played 4 keyframe(s), all passed")
+    np.testing.assert_allclose(servo_joints(session), np.zeros(arm.dof), atol=np.radians(0.2))
+    box: dict = {}
+
+    def run() -> None:
+        try:
+            box["value"] = play(session, motion)
+        except Exception as exc:
+            box["error"] = exc
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    wait_for(lambda: session.moving, "the play under way")
+    session.stop()
+    th.join(30)
+    assert isinstance(box.get("error"), PlayError) and str(box["error"]).startswith("stopped:"), box
+    assert not session.moving  # it holds, torque on, without having gone on to the later keyframes
+    assert [session.sim.servo(i).get(Register.TORQUE_ENABLE) for i in session.ids] == [1] * arm.dof
+    assert np.max(np.abs(servo_joints(session) - np.radians([-30, -20, 20, 0]))) > np.radians(1)
 
 
 # ---------------------------------------------------------------------------------------------- registers

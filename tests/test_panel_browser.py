@@ -331,24 +331,26 @@ def test_a_page_without_the_token_sees_nothing_and_a_second_page_watches(browser
 def test_motion_file_loads_plays_and_records(page, panel, tmp_path):
     session = panel.session
     path = tmp_path / "MOTION.yaml"
-    path.write_text("name: nod\nkeyframes:\n  - joints: [15, -10, 10, 0]\n  - joints: [-15, 0, 0, 10]\n")
+    path.write_text("arm: openmanipulator_x\nunits: {length: mm, angle: deg}\nkeyframes:\n"
+                    "  - {name: up, joints: [15, -10, 10, 0]}\n  - {name: down, joints: [-15, 0, 0, 10]}\n")
     page.tab("Motions")
     page.type_text("file", str(path))
     page.click("Load")
-    page.text("nod: 2 keyframe(s)")
+    page.text("MOTION.yaml: 2 keyframe(s)")
     page.click("Preview on ghost")
-    page.text("preview: ")
+    page.text("preview: 2 keyframe(s)")
     page.click("Play")
-    page.text("played [")
+    page.text("played 2 keyframe(s), all passed")
     np.testing.assert_allclose(servo_joints(session), np.radians([-15, 0, 0, 10]), atol=np.radians(0.2))
     page.click("Record keyframe")
-    page.text("recorded keyframe 3")
+    page.text("recorded keyframe k3")
     out = tmp_path / "recorded.yaml"
     page.type_text("file", str(out))
     page.click("Save")
     page.text("saved 3 keyframe(s)")
-    from robokin.panel.motions import load_motion
+    from robokin.motion import load_motion
 
-    saved = load_motion(out, session.arm)
-    np.testing.assert_allclose(saved.keyframes[-1].q, servo_joints(session), atol=1e-5)
+    saved = load_motion(out)
+    assert [k.name for k in saved.keyframes] == ["up", "down", "k3"]
+    np.testing.assert_allclose(saved.keyframes_si(session.arm)[-1].q, servo_joints(session), atol=1e-5)
     page.shot("motion")

@@ -1,5 +1,5 @@
-"""The Motions tab of a page: load a MOTION.yaml, preview it on the ghost, play it (``session.follow``),
-record keyframes from the current pose, save."""
+"""The Motions tab of a page: load a MOTION.yaml (:mod:`robokin.motion`), preview the plan ``robokin play``
+streams on the ghost, play it as ``robokin play`` does, record keyframes from the current pose, save atomically."""
 
 from __future__ import annotations
 
@@ -8,11 +8,10 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from robokin.errors import RobokinError
-from robokin.panel.motions import Keyframe, Motion, load_motion, plan_motion, save_motion
-from robokin.session import DEFAULT_RATE_HZ, DEFAULT_TOLERANCE_M
+from robokin.motion import Motion, load_motion, save_motion
+from robokin.panel.motions import describe, play, preview, with_keyframe
+from robokin.session import DEFAULT_RATE_HZ
 
 if TYPE_CHECKING:
     from robokin.panel.controls import ClientPanel
@@ -28,9 +27,10 @@ class MotionsTab:
         self.path_box = gui.add_text("file", "MOTION.yaml", hint=f"relative to {self.panel.motion_dir}")
         self.load_btn = gui.add_button("Load")
         self.preview_btn = gui.add_button("Preview on ghost")
-        self.play_btn = gui.add_button("Play", hint="streams the keyframes inside the limits, from where the arm is")
+        self.play_btn = gui.add_button("Play", hint="as robokin play: a smooth approach to the first keyframe, "
+                                                    "then a C2 spline through them inside the limits")
         self.stop_btn = gui.add_button("Stop", color="red")
-        self.record_btn = gui.add_button("Record keyframe", hint="append the current pose")
+        self.record_btn = gui.add_button("Record keyframe", hint="append the current pose (joints, file's units)")
         self.clear_btn = gui.add_button("Clear keyframes")
         self.save_btn = gui.add_button("Save", hint="written atomically")
         self.status = gui.add_markdown("")
@@ -57,31 +57,22 @@ class MotionsTab:
             self.page.show("motions", str(exc), True)
 
     def _list(self) -> None:
-        m = self.motion
-        if m is None:
-            self.listing.content = "no motion loaded"
-            return
-        spec = self.panel.arm.spec
-        lines = [f"**{m.name}**: {len(m.keyframes)} keyframe(s), joints in config units", ""]
-        for i, kf in enumerate(m.keyframes):
-            dur = f" in {kf.duration_s:g} s" if kf.duration_s else ""
-            lines.append(f"{i + 1}. [{', '.join(f'{v:.4g}' for v in spec.to_config_units(kf.q))}]{dur}")
-        self.listing.content = "\n".join(lines)
+        self.listing.content = describe(self.motion, self._file().name)
 
     def _load(self) -> None:
-        self.motion = load_motion(self._file(), self.panel.arm)
+        motion = load_motion(self._file())
+        motion.check_arm(self.panel.arm)
+        self.motion = motion
         self._list()
         self.page.show("motions", f"loaded {self._file().name}", False)
 
-    def _plan(self, q_start: np.ndarray):
+    def _loaded(self) -> Motion:
         if self.motion is None:
             raise RuntimeError("no motion: load one or record keyframes")
-        s = self.panel.session
-        return plan_motion(self.motion, self.panel.arm, np.clip(q_start, s.arm.lower, s.arm.upper), s.v_max,
-                           s.a_max, DEFAULT_RATE_HZ)
+        return self.motion
 
     def _preview(self) -> None:
-        traj = self._plan(self.panel.joints_now())
+        plan, traj = preview(self.panel.session, self._loaded(), self.panel.joints_now())
         ghost = self.page.ghost
         ghost.set_visible(True)
         ghost.show_path(self.panel.arm.fk(traj.q[:: max(1, len(traj.q) // 60)])[:, :3, 3])
@@ -96,32 +87,22 @@ class MotionsTab:
             ghost.update(traj.q[-1])
 
         threading.Thread(target=animate, name="panel-motion-preview", daemon=True).start()
-        self.page.show("motions", f"preview: {traj.duration_s:.2f} s, {len(traj.q)} waypoints", False)
+        self.page.show("motions", f"preview: {len(plan.names)} keyframe(s) in {plan.duration_s:.2f} s from "
+                                  f"{plan.names[0]!r} (the arm first moves there), at most "
+                                  f"{100 * plan.velocity_ratio:.0f} % of a velocity limit", False)
 
     def _play(self, client_id: int | None) -> None:
-        s = self.panel.session
-
-        def run() -> str:
-            traj = self._plan(s.read_joints())
-            target = s.arm.fk(traj.q[-1])[:3, 3]
-            rep = s.follow(traj, target, tolerance_m=DEFAULT_TOLERANCE_M, rate_hz=DEFAULT_RATE_HZ)
-            state = "played" if rep.reached else "played, but did NOT reach the last keyframe:"
-            return (f"{state} {self.panel.fmt_position(rep.position_m)} (error {self.panel.fmt_length(rep.error_m)}, "
-                    f"{rep.duration_s:.2f} s, {rep.cycles} waypoints)")
-
-        why = self.panel.play(client_id, "motion", run)
+        motion = self._loaded()
+        why = self.panel.play(client_id, "motion", lambda: play(self.panel.session, motion))
         if why:
             self.page.show("motions", why, True)
         else:
             self.status.content = "playing…"
 
     def _record(self) -> None:
-        q = self.panel.joints_now()
-        frames = self.motion.keyframes if self.motion else ()
-        self.motion = Motion(self.motion.name if self.motion else self._file().stem,
-                             (*frames, Keyframe(np.asarray(q, dtype=float).copy())))
+        self.motion = with_keyframe(self.motion, self.panel.arm, self.panel.joints_now())
         self._list()
-        self.page.show("motions", f"recorded keyframe {len(self.motion.keyframes)}", False)
+        self.page.show("motions", f"recorded keyframe {self.motion.keyframes[-1].name}", False)
 
     def _clear(self) -> None:
         self.motion = None
@@ -131,5 +112,5 @@ class MotionsTab:
     def _save(self) -> None:
         if self.motion is None:
             raise RuntimeError("nothing to save: record keyframes first")
-        save_motion(self.motion, self._file(), self.panel.arm)
+        save_motion(self._file(), self.motion)
         self.page.show("motions", f"saved {len(self.motion.keyframes)} keyframe(s) to {self._file()}", False)

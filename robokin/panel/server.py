@@ -4,8 +4,9 @@
   arm. While a move runs the session's lock is held for the whole move, so the loop shows
   ``session.last_joints`` (which the move's own read-back keeps fresh) instead of asking the bus.
 - Motion: one motion at a time, in a worker thread (:class:`MotionRunner`): jogs (``session.move_joints``, the
-  newest slider position wins), moves to a target (``session.move_to``) and motions (``session.follow``); the
-  same planning, limits and streaming as ``robokin move``. Stop (``session.stop()``) decelerates and holds.
+  newest slider position wins), moves to a target (``session.move_to``) and motions (MOTION.yaml, played as
+  ``robokin play`` plays them); the same planning, limits and streaming as the CLI. Stop (``session.stop()``)
+  decelerates and holds.
 - Pages: one page at a time controls the arm (the first to connect; when it leaves, the next oldest); the
   others watch with the controls disabled. Bound to a non-loopback address, a page must present the token
   printed with the URL.
