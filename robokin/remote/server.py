@@ -75,7 +75,8 @@ class ArmServer:
         """The one motion slot: a move, home, play, torque change or target stream holds it."""
         self._closing = threading.Event()
         self._running = threading.Event()
-        """Set while a queried motion (move, home, play) runs in its thread."""
+        """The latest queried motion (move, home, play): set while it runs in its thread (one event per motion)."""
+        self._stop_lock = threading.Lock()
         self._torque_on = self._read_torque()
         self._torque_read_s = time.monotonic()
         self.stream = TargetStream(session, stale_s=stale_s, acquire=lambda: self._slot.acquire(blocking=False),
@@ -208,7 +209,9 @@ class ArmServer:
         """Claim the slot (or refuse), run ``run()`` in a thread, reply with ``result(its return)`` (default: a
         MoveReport as ``robokin move --json`` prints it)."""
         self._claim(what)
-        self._running.set()
+        running = threading.Event()
+        running.set()
+        self._running = running
 
         def work() -> None:
             try:
@@ -218,7 +221,8 @@ class ArmServer:
             except Exception as exc:
                 self._reply_err(query, exc)
             finally:
-                self._running.clear()
+                with self._stop_lock:  # a stop still pending for this motion cannot touch the next
+                    running.clear()
                 self._slot.release()
                 query.drop()
 
@@ -283,18 +287,23 @@ class ArmServer:
         self._reply(query, {"torque": on, "ids": self.session.ids})
 
     def _q_stop(self, query: Any) -> None:
-        was = self.session.moving or self._running.is_set()
+        running = self._running
+        was = self.session.moving or running.is_set()
         self.session.stop()
-        if self._running.is_set():  # it may be between two moves (planning; a play's approach and spline)
-            threading.Thread(target=self._stop_until_idle, name="robokin-stop", daemon=True).start()
+        if running.is_set():  # it may be between two moves (planning; a play's approach and spline)
+            threading.Thread(target=self._stop_until_idle, args=(running,), name="robokin-stop", daemon=True).start()
         was = self.stream.stop(wait=False) or was
         self._reply(query, {"stopped": was})
 
-    def _stop_until_idle(self) -> None:
-        """Stop every move the running motion starts until it ends (a stop asked between two moves is kept)."""
-        while self._running.is_set() and not self._closing.is_set():
-            if self.session.moving:
-                self.session.stop()
+    def _stop_until_idle(self, running: threading.Event) -> None:
+        """Stop every move the motion ``running`` starts until it ends (a stop asked between two moves is kept;
+        the next motion, once this one has ended, is not touched)."""
+        while not self._closing.is_set():
+            with self._stop_lock:
+                if not running.is_set():
+                    return
+                if self.session.moving:
+                    self.session.stop()
             time.sleep(0.002)
 
     def _q_play(self, query: Any) -> None:
