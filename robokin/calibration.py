@@ -33,12 +33,12 @@ from typing import Any
 
 import yaml
 
-from drivers.control_table import ModelSpec, Register, model
-from drivers.errors import DriverError
+from drivers.control_table import ModelSpec, Register
 from drivers.joints import JointMapping
 from robokin.arm import Arm
 from robokin.atomic import write_text_atomic
 from robokin.errors import ConfigError, RobokinError
+from robokin.servos import joint_mapping
 from robokin.spec import DIRECTION_MIN_MOVE_M, DIRECTION_MIN_MOVE_RAD, ArmSpec, JointSpec
 from robokin.yaml_lines import load_with_lines
 
@@ -230,16 +230,7 @@ def save_calibration(cal: Calibration, path: str | Path) -> None:
 # ------------------------------------------------------------------------------------------------ applying
 def config_mapping(spec: ArmSpec, i: int) -> JointMapping:
     """Joint ``i``'s joint ↔ tick mapping as the config alone says (no calibration file)."""
-    j = spec.joints[i]
-    if j.servo is None:
-        raise ConfigError("servo calibration needs a servo on every joint", path=spec.path, key=f"joints[{i}].servo")
-    try:
-        m = model(j.servo.model)
-    except DriverError as exc:
-        raise ConfigError(str(exc), path=spec.path, key=f"joints[{i}].servo.model") from None
-    return JointMapping(j.servo.id, m, j.limits[0], j.limits[1], zero_tick=j.servo.zero_tick,
-                        direction=j.servo.direction, gear_ratio=j.servo.gear_ratio,
-                        travel_per_rev_m=None if j.is_revolute else j.servo.travel_per_rev_m)
+    return joint_mapping(spec, i, "for servo calibration")
 
 
 def check_same_arm(spec: ArmSpec, cal: Calibration) -> None:

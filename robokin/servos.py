@@ -19,27 +19,28 @@ DEFAULT_VELOCITY_FRACTION = 0.5
 """Without a configured max_velocity a joint moves at most at this fraction of its servo's Velocity Limit."""
 
 
+def joint_mapping(spec: ArmSpec, i: int, purpose: str = "to move the arm") -> JointMapping:
+    """Joint ``i``'s value ↔ servo tick mapping as the config says (it needs a servo ``purpose``)."""
+    j = spec.joints[i]
+    if j.servo is None:
+        raise ConfigError(f"every joint needs a servo {purpose}", path=spec.path, key=f"joints[{i}].servo")
+    try:
+        m = model(j.servo.model)
+    except DriverError as exc:
+        raise ConfigError(str(exc), path=spec.path, key=f"joints[{i}].servo.model") from None
+    travel = j.servo.travel_per_rev_m
+    if not j.is_revolute and travel is None:
+        raise ConfigError("a prismatic joint's servo needs travel_per_rev (length per servo turn)",
+                          path=spec.path, key=f"joints[{i}].servo.travel_per_rev")
+    return JointMapping(j.servo.id, m, j.limits[0], j.limits[1], zero_tick=j.servo.zero_tick,
+                        direction=j.servo.direction, gear_ratio=j.servo.gear_ratio,
+                        travel_per_rev_m=None if j.is_revolute else travel)
+
+
 def joint_mappings(spec: ArmSpec, *, every_joint: bool = True) -> list[JointMapping]:
     """The joint value ↔ servo tick mapping of every joint, from the config; a joint without a servo is an
     error (moving needs them all), or skipped with ``every_joint=False``."""
-    out = []
-    for i, j in enumerate(spec.joints):
-        if j.servo is None and not every_joint:
-            continue
-        if j.servo is None:
-            raise ConfigError("every joint needs a servo to move the arm", path=spec.path, key=f"joints[{i}].servo")
-        try:
-            m = model(j.servo.model)
-        except DriverError as exc:
-            raise ConfigError(str(exc), path=spec.path, key=f"joints[{i}].servo.model") from None
-        travel = j.servo.travel_per_rev_m
-        if not j.is_revolute and travel is None:
-            raise ConfigError("a prismatic joint's servo needs travel_per_rev (length per servo turn)",
-                              path=spec.path, key=f"joints[{i}].servo.travel_per_rev")
-        out.append(JointMapping(j.servo.id, m, j.limits[0], j.limits[1], zero_tick=j.servo.zero_tick,
-                                direction=j.servo.direction, gear_ratio=j.servo.gear_ratio,
-                                travel_per_rev_m=None if j.is_revolute else travel))
-    return out
+    return [joint_mapping(spec, i) for i, j in enumerate(spec.joints) if every_joint or j.servo is not None]
 
 
 def joint_limits(spec: ArmSpec, mappings: list[JointMapping]) -> tuple[np.ndarray, np.ndarray]:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import ipaddress
 import secrets
 import socket
 import threading
@@ -32,6 +31,7 @@ import viser
 
 from drivers.errors import DriverError
 from robokin.errors import RobokinError
+from robokin.net import is_loopback
 from robokin.panel.controls import ClientPanel
 from robokin.panel.skin_view import PanelSkin
 from robokin.session import DEFAULT_RATE_HZ, ArmSession, MotionError, MoveInterruptedError
@@ -40,16 +40,6 @@ DEFAULT_LIVE_RATE_HZ = 25.0
 
 # A page that closes while its handles are being updated makes viser warn once per update; nothing is lost.
 warnings.filterwarnings("ignore", message="Queued a GuiUpdateMessage on a closed connection")
-
-
-def is_loopback(host: str) -> bool:
-    """True for 127.0.0.0/8, ::1 and 'localhost' (no token needed there)."""
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
 
 
 def check_bindable(host: str) -> None:

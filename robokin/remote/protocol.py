@@ -20,13 +20,13 @@ where the arm stopped, if the move had started).
 
 from __future__ import annotations
 
-import ipaddress
 import json
 import re
 from pathlib import Path
 from typing import Any
 
 from robokin.errors import ConfigError, JointValueError, RobokinError, TargetError
+from robokin.net import is_loopback
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 DEFAULT_CONNECT = DEFAULT_LISTEN
@@ -150,13 +150,7 @@ def endpoint_is_loopback(endpoint: str) -> bool:
     proto, _, rest = endpoint.partition("/")
     if proto.startswith("unixsock"):
         return True
-    host = rest.split("#")[0].split("?")[0].rsplit(":", 1)[0].strip("[]")
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
+    return is_loopback(rest.split("#")[0].split("?")[0].rsplit(":", 1)[0].strip("[]"))
 
 
 def endpoint_is_tls(endpoint: str) -> bool:
