@@ -15,7 +15,7 @@ from robokin.panel.scene import arm_geometry, axis_segments, link_segments
 from robokin.planning import PlanningError
 from robokin.session import connect
 from tests.conftest import CONFIGS
-from tests.test_panel_browser import servo_joints, wait_for
+from tests.test_browser_panel import servo_joints, wait_for
 
 OMX = CONFIGS / "openmanipulator_x.yaml"
 
