@@ -200,7 +200,7 @@ def test_server_killed_or_hung_mid_move_is_a_named_error(tmp_path, sig):
         try:
             th, box = in_thread(lambda: arm.move_to([0.15, -0.15, 0.08], duration_s=4.0))
             wait_for(lambda: arm.latest and arm.latest["moving"] and
-                     np.linalg.norm(np.array(arm.latest["position"]) - [274, 0, 205]) > 10, "the move under way")
+                     np.linalg.norm(np.array(arm.latest["position"]) - [274, 0, 205]) > 20, "the move well under way")
             os.kill(proc.pid, sig)
             th.join(DEADLINE_S)
             assert isinstance(box.get("error"), ArmGoneError), box
