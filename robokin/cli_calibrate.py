@@ -31,7 +31,7 @@ from robokin.calibration_steps import (
     track_range,
     write_servos,
 )
-from robokin.cli_move import MoveCliError
+from robokin.cli_move import MoveCliError, add_arm_args
 from robokin.config import load_arm_spec
 from robokin.console import console
 from robokin.session import connect
@@ -246,13 +246,8 @@ def add_calibrate_verbs(sub: Any) -> None:
                "  robokin calibrate arm.yaml --port P --step range --duration 30 --calibration cal.yaml\n"
                "  robokin calibrate arm.yaml --port P --write-servos --calibration cal.yaml\n"
                "  robokin calibrate arm.yaml --port P --check --calibration cal.yaml  # exit 0 consistent, 1 not")
-    c.add_argument("config", metavar="CONFIG", help="arm config (YAML)")
-    where = c.add_mutually_exclusive_group()
-    where.add_argument("--port", metavar="PATH", help="serial device or sim-bus link (default: the config's bus.port)")
-    where.add_argument("--sim", action="store_true", help="an in-process simulated bus built from the config")
-    c.add_argument("--baudrate", type=int, metavar="B", help="bit/s (default: the config's, else 1000000)")
-    c.add_argument("--calibration", metavar="FILE", help="the calibration file (default: the config's "
-                                                          "calibration.file); each step updates it atomically")
+    add_arm_args(c, calibration_help="the calibration file (default: the config's calibration.file); each step "
+                                     "updates it atomically")
     c.add_argument("--step", choices=STEPS, help="one step: zero (pose 1), direction (pose 2), range")
     c.add_argument("--pose", metavar="NAME", help="the pose of a zero/direction step (default: the first / second)")
     c.add_argument("--duration", type=float, metavar="S", help="range step: sample S seconds (default: until Enter)")

@@ -254,20 +254,35 @@ def cmd_torque(args: argparse.Namespace) -> int:
     return 0
 
 
-def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("config", metavar="CONFIG", nargs="?", help="arm config (YAML); optional with --remote")
+CALIBRATION_HELP = "servo calibration file (default: the config's calibration.file; see 'robokin calibrate')"
+
+
+def add_arm_args(p: argparse.ArgumentParser, *, config_optional: bool = False,
+                 calibration_help: str = CALIBRATION_HELP) -> argparse._MutuallyExclusiveGroup:
+    """CONFIG, ``--port PATH | --sim``, ``--baudrate`` and ``--calibration``: what every verb that opens an arm
+    takes (move, pose, home, torque, calibrate, panel, serve, …). Returns the port/sim group (for ``--remote``)."""
+    p.add_argument("config", metavar="CONFIG", nargs="?" if config_optional else None,
+                   help="arm config (YAML)" + ("; optional with --remote" if config_optional else ""))
     where = p.add_mutually_exclusive_group()
     where.add_argument("--port", metavar="PATH", help="serial device or sim-bus link (default: the config's bus.port)")
     where.add_argument("--sim", action="store_true", help="an in-process simulated bus built from the config")
+    p.add_argument("--baudrate", type=int, metavar="B", help="bit/s (default: the config's, else 1000000)")
+    p.add_argument("--calibration", metavar="FILE", help=calibration_help)
+    return where
+
+
+def add_sim_mounting_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--sim-mounting", metavar="M.yaml", help="with --sim: mount the simulated servos as M.yaml "
+                                                            "says (joints: {NAME: {zero_tick, direction}})")
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    where = add_arm_args(p, config_optional=True)
     where.add_argument("--remote", metavar="KEY", help="an arm served by 'robokin serve' (e.g. robokin/omx)")
     p.add_argument("--connect", metavar="ENDPOINT", action="append",
                    help="with --remote: where the server listens (default tcp/127.0.0.1:7447; repeatable)")
-    p.add_argument("--baudrate", type=int, metavar="B", help="bit/s (default: the config's, else 1000000)")
     p.add_argument("--json", action="store_true", help="machine-readable output only")
-    p.add_argument("--calibration", metavar="FILE", help="servo calibration file (default: the config's "
-                                                          "calibration.file; see 'robokin calibrate')")
-    p.add_argument("--sim-mounting", metavar="M.yaml", help="with --sim: mount the simulated servos as M.yaml "
-                                                            "says (joints: {NAME: {zero_tick, direction}})")
+    add_sim_mounting_arg(p)
 
 
 def add_move_verbs(sub: Any) -> None:

@@ -8,7 +8,7 @@ import sys
 import threading
 from typing import Any
 
-from robokin.cli_move import MoveCliError, _session
+from robokin.cli_move import MoveCliError, _session, add_arm_args, add_sim_mounting_arg
 
 
 class PanelCliError(MoveCliError):
@@ -65,15 +65,8 @@ def add_panel_verbs(sub: Any) -> None:
                     "name (write, reboot). One page at a time controls the arm; others watch. Bound to anything "
                     "but a loopback address, pages need the token printed with the URL.",
         epilog="example: robokin panel configs/openmanipulator_x.yaml --sim   # then open http://127.0.0.1:8080/")
-    p.add_argument("config", metavar="CONFIG", help="arm config (YAML)")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--port", metavar="PATH", help="serial device or sim-bus link (default: the config's bus.port)")
-    where.add_argument("--sim", action="store_true", help="an in-process simulated bus built from the config")
-    p.add_argument("--baudrate", type=int, metavar="B", help="bit/s (default: the config's, else 1000000)")
-    p.add_argument("--calibration", metavar="FILE", help="servo calibration file (default: the config's "
-                                                          "calibration.file; see 'robokin calibrate')")
-    p.add_argument("--sim-mounting", metavar="M.yaml", help="with --sim: mount the simulated servos as M.yaml "
-                                                            "says (joints: {NAME: {zero_tick, direction}})")
+    add_arm_args(p)
+    add_sim_mounting_arg(p)
     p.add_argument("--host", default="127.0.0.1",
                    help="address to bind (default 127.0.0.1; any other needs the printed token)")
     p.add_argument("--http-port", type=int, default=8080, metavar="N",

@@ -12,7 +12,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from robokin.cli_move import MoveCliError
+from robokin.cli_move import MoveCliError, add_arm_args
 
 DEFAULT_FOLLOW_RATE_HZ = 50.0
 
@@ -240,12 +240,7 @@ def add_remote_verbs(sub: Any) -> None:
                                    "replies as the CLI's --json). Listens on localhost unless told otherwise; "
                                    "multicast scouting off unless --multicast. A jog/follow target stream that "
                                    "goes stale for --stale-ms decelerates and holds.")
-    s.add_argument("config", metavar="CONFIG", help="arm config (YAML)")
-    where = s.add_mutually_exclusive_group()
-    where.add_argument("--port", metavar="PATH", help="serial device or sim-bus link (default: the config's bus.port)")
-    where.add_argument("--sim", action="store_true", help="an in-process simulated arm")
-    s.add_argument("--baudrate", type=int, metavar="B", help="bit/s (default: the config's, else 1000000)")
-    s.add_argument("--calibration", metavar="FILE", help="a calibration file for the session")
+    add_arm_args(s)
     s.add_argument("--key", metavar="robokin/NAME", help="key to serve under (default robokin/<config name>)")
     s.add_argument("--listen", metavar="ENDPOINT", action="append",
                    help="where to listen (default tcp/127.0.0.1:7447; repeatable; tls/HOST:PORT with --zenoh-config)")
