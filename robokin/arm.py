@@ -29,6 +29,7 @@ from robokin.spec import ArmSpec
 
 _DEFAULT_OPTIONS = IKOptions()
 _F64 = np.dtype(np.float64)
+_SHAPE_T = (4, 4)
 
 
 def _fit_to_limits(q: list[float], revolute: list[bool], lower: list[float], upper: list[float],
@@ -82,6 +83,7 @@ class Arm:
         self._kparams: tuple = ()
         self._wp_packed: np.ndarray | None = None
         self._shape_q = (self.dof,)
+        self._packed_flat = self.chain.packed_flat
 
     # ------------------------------------------------------------------ description
     @property
@@ -167,9 +169,9 @@ class Arm:
         """
         kernel = compiled.loaded()  # FK never loads the kernel (a one-shot `robokin fk` must not pay for it)
         if kernel is not None:
-            if type(q) is np.ndarray and q.shape == self._shape_q and q.dtype == _F64 and q.flags.c_contiguous:
-                T = kernel.fk(*self.chain.packed, q)  # the common case, inline: ~0.3 µs of wrapper less
-                if T[3, 3] == 1.0:
+            if type(q) is np.ndarray and q.dtype == _F64 and q.shape == self._shape_q:
+                T = np.empty(_SHAPE_T)  # the common case, inline: ~0.2 µs of wrapper less than fast.fk
+                if kernel.fk_into(self._packed_flat, q, T):
                     return T
             T = _fast().fk(self, kernel, q)
             if T is not None:

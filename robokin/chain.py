@@ -67,6 +67,10 @@ class Chain:
         self._rev_list = [bool(r) for r in self.revolute]
         self._all_revolute = bool(np.all(self.revolute))
         self.packed = self._pack()
+        # the same as one float array for robokin.ik._jit.fk_into: modified, the base's and the tool's top three
+        # rows (3×4 each, row-major, m), then L row by row
+        L, modified, B, Tt = self.packed
+        self.packed_flat = np.concatenate([[float(modified)], B[:3].ravel(), Tt[:3].ravel(), L.ravel()])
         self._restarts: dict[tuple[int, int], np.ndarray] = {}
 
     def restart_seeds(self, seed: int, count: int) -> np.ndarray:

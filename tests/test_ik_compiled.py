@@ -52,17 +52,41 @@ def test_fk_and_jacobian_agree_on_random_arms(spec: ArmSpec, seed: int):
     Q = np.array([random_q(arm, np.random.default_rng(seed + k)) for k in range(3)])
     T_ref, axes, origins, _ = arm.chain.batch_state(Q)
     J_ref = arm.chain.batch_jacobian(T_ref, axes, origins)
-    np.testing.assert_allclose(K.fk_many(L, modified, B, Tt, Q), T_ref, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(K.fk_many(L, modified, B, Tt, Q), T_ref, atol=1e-12, rtol=0)
     for q, T, J in zip(Q, T_ref, J_ref):
-        np.testing.assert_allclose(K.fk(L, modified, B, Tt, q), T, atol=1e-9, rtol=0)
+        T_k = np.empty((4, 4))
+        assert K.fk_into(arm.chain.packed_flat, q, T_k)
+        np.testing.assert_allclose(T_k, T, atol=1e-12, rtol=0)
         np.testing.assert_allclose(K.jacobian(L, modified, B, Tt, q), J, atol=1e-9, rtol=0)
         st_ = arm.chain.scalar_state(q.tolist())
         np.testing.assert_allclose(np.array(arm.chain.scalar_jacobian(st_)), J, atol=1e-9, rtol=0)
 
 
+@settings(max_examples=120, deadline=None, derandomize=True)
+@given(spec=random_specs(), seed=st.integers(0, 2**32 - 1))
+def test_arm_fk_is_the_same_on_both_paths(spec: ArmSpec, seed: int):
+    """``Arm.fk`` on the kernel (the inline call for a float array, and the forms that go round it: a list,
+    a strided or read-only array, a batch) against the pure-Python path: the same poses, each a fresh array."""
+    arm = robokin.Arm(spec)
+    rng = np.random.default_rng(seed)
+    q = random_q(arm, rng)
+    Q = np.array([random_q(arm, rng) for _ in range(3)])
+    T_ref, T_batch_ref = _with("0", lambda: (arm.fk(q), arm.fk(Q)))
+    read_only = q.copy()
+    read_only.setflags(write=False)
+    forms = [q, q.tolist(), np.repeat(q, 2)[::2], read_only]
+    assert compiled.mode() != "0" and compiled.loaded() is not None
+    poses = [arm.fk(f) for f in forms]
+    for T in poses:
+        np.testing.assert_allclose(T, T_ref, atol=1e-12, rtol=0)
+    assert poses[0] is not arm.fk(q) and not np.shares_memory(poses[0], arm.fk(q))
+    np.testing.assert_allclose(arm.fk(Q), T_batch_ref, atol=1e-12, rtol=0)
+
+
 def test_fk_of_bad_joint_values_still_raises():
     arm = robokin.load_arm(CONFIGS / "ur5.yaml")
-    for bad in ([0.0] * 5, [math.nan] * 6, [math.inf, 0, 0, 0, 0, 0], "abc", np.zeros((2, 3))):
+    for bad in ([0.0] * 5, [math.nan] * 6, [math.inf, 0, 0, 0, 0, 0], "abc", np.zeros((2, 3)),
+                np.zeros(5), np.zeros(7), np.full(6, math.nan), np.array([0, 0, math.inf, 0, 0, 0])):
         with pytest.raises(robokin.JointValueError):
             arm.fk(bad)
 

@@ -8,7 +8,9 @@ The arithmetic is the scalar kernel's (:meth:`robokin.chain.Chain.scalar_state`,
 :func:`robokin.ik.numeric.pose_error`, :func:`robokin.ik.numeric.lm_step`, :func:`robokin.ik.numeric.search`)
 operation for operation, so both paths give the same answers to rounding (tests/test_ik_compiled.py checks
 it). The chain comes packed by :meth:`robokin.chain.Chain.packed`: ``L`` (n, 6) rows ``revolute, theta0, d0,
-a, cos alpha, sin alpha`` (SI), ``modified`` (1 for Craig's convention), base and tool 4×4.
+a, cos alpha, sin alpha`` (SI), ``modified`` (1 for Craig's convention), base and tool 4×4; :func:`fk_into`
+takes the same in one flat array (:attr:`robokin.chain.Chain.packed_flat`), so that one FK costs the fewest
+argument conversions.
 """
 
 from __future__ import annotations
@@ -16,14 +18,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 _PI_NEAR = math.pi - 1e-3
 
 
 @njit(cache=True, nogil=True)
 def state(L, modified, B, Tt, q, axes, origins, T):
-    """FK of ``q`` into ``T`` (4×4 world pose of the tool) with joint axes and origins (n, 3)."""
+    """FK of ``q`` into ``T`` (4×4 world pose of the tool, m) with joint axes and origins (n, 3; m) —
+    or without them when ``axes`` and ``origins`` are None (numba drops the stores at compile time)."""
     x0, x1, x2 = B[0, 0], B[1, 0], B[2, 0]
     y0, y1, y2 = B[0, 1], B[1, 1], B[2, 1]
     z0, z1, z2 = B[0, 2], B[1, 2], B[2, 2]
@@ -32,8 +35,9 @@ def state(L, modified, B, Tt, q, axes, origins, T):
     for j in range(n):
         for step in range(2):
             if (step == 0) != (modified == 1):  # T·J: J = Rz(theta)·Tz(d)
-                axes[j, 0], axes[j, 1], axes[j, 2] = z0, z1, z2
-                origins[j, 0], origins[j, 1], origins[j, 2] = p0, p1, p2
+                if axes is not None:
+                    axes[j, 0], axes[j, 1], axes[j, 2] = z0, z1, z2
+                    origins[j, 0], origins[j, 1], origins[j, 2] = p0, p1, p2
                 if L[j, 0] > 0.5:
                     th, d = L[j, 1] + q[j], L[j, 2]
                 else:
@@ -68,19 +72,29 @@ def state(L, modified, B, Tt, q, axes, origins, T):
     T[3, 0], T[3, 1], T[3, 2], T[3, 3] = 0.0, 0.0, 0.0, 1.0
 
 
-@njit(cache=True, nogil=True)
-def fk(L, modified, B, Tt, q):
-    """World pose (4, 4) of the tool at ``q``; ``T[3, 3]`` is NaN when ``q`` is not finite."""
-    n = L.shape[0]
-    T = np.empty((4, 4))
+FLAT_HEAD = 25
+"""Entries of :attr:`robokin.chain.Chain.packed_flat` before the link rows: ``modified``, then the base's
+and the tool's top three rows (3×4 each, row-major)."""
+
+
+_Q_ANY = types.Array(types.float64, 1, "A", readonly=True)  # any stride, writable or not
+
+
+@njit(types.boolean(types.float64[::1], _Q_ANY, types.float64[:, ::1]), cache=True, nogil=True)
+def fk_into(P, q, T):
+    """World pose of the tool at ``q`` (rad / m) into ``T`` (4, 4; m) for the chain packed flat in ``P``
+    (:attr:`robokin.chain.Chain.packed_flat`). False, with ``T`` untouched, when ``q`` has the wrong length or
+    is not finite. One explicit signature (``q`` of any stride, read-only or not): the dispatcher never compiles
+    another, and three arguments are all it converts per call."""
+    n = (P.shape[0] - FLAT_HEAD) // 6
+    if q.shape[0] != n:
+        return False
     for j in range(n):
         if not math.isfinite(q[j]):
-            T[:] = math.nan
-            return T
-    axes = np.empty((n, 3))
-    origins = np.empty((n, 3))
-    state(L, modified, B, Tt, q, axes, origins, T)
-    return T
+            return False
+    L = P[FLAT_HEAD:].reshape((n, 6))
+    state(L, int(P[0]), P[1:13].reshape((3, 4)), P[13:FLAT_HEAD].reshape((3, 4)), q, None, None, T)
+    return True
 
 
 @njit(cache=True, nogil=True)

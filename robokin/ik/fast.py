@@ -34,11 +34,11 @@ def fk(arm: Arm, kernel: ModuleType, q: np.ndarray | list[float]) -> np.ndarray 
             q = np.ascontiguousarray(q, dtype=float)
         except (TypeError, ValueError):
             return None
-    L, modified, B, Tt = arm.chain.packed
     if q.shape == (arm.dof,):
-        T = kernel.fk(L, modified, B, Tt, q)
-        return T if T[3, 3] == 1.0 else None
+        T = np.empty((4, 4))
+        return T if kernel.fk_into(arm.chain.packed_flat, q, T) else None
     if q.ndim == 2 and q.shape[1] == arm.dof and np.isfinite(q).all():
+        L, modified, B, Tt = arm.chain.packed
         return kernel.fk_many(L, modified, B, Tt, q)
     return None
 
