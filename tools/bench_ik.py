@@ -13,8 +13,10 @@ limits with position error < 0.1 mm and (for poses) orientation error < 1e-3 rad
 When roboticstoolbox-python is importable, its C++ ``ik_LM`` solves the same targets on a model built from
 the same DH table, and the ratios to it are printed. The compiled kernel is loaded (and warmed on one solve
 per arm and task) before timing, as a long-running program has it; ``--python`` times the pure-Python path.
-Then FK of one pose: ``Arm.fk`` against pinocchio's ``forwardKinematics`` (pip ``pin``) when importable, on
-a model built from the same DH table. Prints Markdown tables (for BENCHMARKS.md) and the load average.
+Then FK of one pose: ``Arm.fk`` against pinocchio (pip ``pin``) when importable, on a model built from the
+same DH table: its bare ``forwardKinematics`` and the calls that yield what ``Arm.fk`` yields (the tool's
+world pose as a fresh numpy 4×4); the ratio is taken against the cheapest of the latter. Prints Markdown
+tables (for BENCHMARKS.md) and the load average.
 """
 
 from __future__ import annotations
@@ -211,33 +213,78 @@ def pin_model(spec: robokin.ArmSpec):
     return pin, model, frame
 
 
+FK_CALLS = 20000
+"""Calls per timing of one FK; the best of :data:`FK_REPEATS` such timings is kept (a shared machine's noise
+only ever adds time)."""
+FK_REPEATS = 7
+
+
+def time_us(fn) -> float:
+    """Best time of one call of ``fn`` (µs) over :data:`FK_REPEATS` runs of :data:`FK_CALLS` calls."""
+    return min(timeit.repeat(fn, number=FK_CALLS, repeat=FK_REPEATS)) / FK_CALLS * 1e6
+
+
+def pin_fk_variants(pin, model, frame: int, q: np.ndarray) -> dict:
+    """pinocchio calls that yield what ``Arm.fk(q)`` yields — a fresh numpy 4×4 of the tool's pose in the
+    world frame, tool frame included — by name; each returns that array."""
+    data = model.createData()
+
+    def one_frame():
+        pin.forwardKinematics(model, data, q)
+        return pin.updateFramePlacement(model, data, frame).homogeneous
+
+    def frames_fk():
+        pin.framesForwardKinematics(model, data, q)
+        return data.oMf[frame].homogeneous
+
+    def all_frames():
+        pin.forwardKinematics(model, data, q)
+        pin.updateFramePlacements(model, data)
+        return data.oMf[frame].homogeneous
+
+    return {"forwardKinematics + updateFramePlacement(tool) + .homogeneous": one_frame,
+            "framesForwardKinematics + oMf[tool].homogeneous": frames_fk,
+            "forwardKinematics + updateFramePlacements + oMf[tool].homogeneous": all_frames}
+
+
 def bench_fk(names: list[str]) -> str:
-    """Time per FK of one pose: robokin ``Arm.fk`` (4×4 numpy) against pinocchio when importable."""
-    lines = ["| arm | robokin Arm.fk µs | kernel | pinocchio forwardKinematics µs | pinocchio + tool frame µs | "
-             "Arm.fk ÷ pinocchio | max pose difference m |", "|---|---|---|---|---|---|---|"]
+    """Time per FK of one pose (µs): robokin ``Arm.fk`` (a fresh numpy 4×4 of the tool pose in the world)
+    against pinocchio when importable — its bare ``forwardKinematics`` (joint placements only, kept inside
+    its ``Data``; not the same output) and each call sequence that yields the same array as ``Arm.fk``
+    (:func:`pin_fk_variants`). The ratio is taken against the cheapest of those like-for-like sequences, per
+    arm; the ratio to the bare call is printed too. Markdown, with the load average before and after."""
+    load_before = os.getloadavg()[0]
+    head = ["arm", "robokin Arm.fk µs", "kernel", "pin forwardKinematics µs (bare)",
+            "pin fk + updateFramePlacement(tool) + .homogeneous µs", "pin framesForwardKinematics + .homogeneous µs",
+            "pin fk + updateFramePlacements + .homogeneous µs", "Arm.fk ÷ cheapest like-for-like pin",
+            "Arm.fk ÷ bare pin fk", "max pose difference m"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name in names:
         arm = robokin.load_arm(ROOT / "configs" / f"{name}.yaml")
         q = arm.ik_seed + 0.1
         arm.fk(q)
-        t_rk = min(timeit.repeat(lambda: arm.fk(q), number=20000, repeat=5)) / 20000 * 1e6  # noqa: B023
+        t_rk = time_us(lambda: arm.fk(q))  # noqa: B023
         kernel = "compiled" if compiled.loaded() is not None else "python"
         pm = pin_model(arm.spec)
         if pm is None:
-            lines.append(f"| {name} | {t_rk:.2f} | {kernel} | not installed | - | - | - |")
+            lines.append(f"| {name} | {t_rk:.2f} | {kernel} | not installed |" + " - |" * (len(head) - 4))
             continue
         pin, model, frame = pm
         data = model.createData()
-        t_pin = min(timeit.repeat(lambda: pin.forwardKinematics(model, data, q),  # noqa: B023
-                                  number=20000, repeat=5)) / 20000 * 1e6
-
-        def fk_tool():
-            pin.forwardKinematics(model, data, q)  # noqa: B023
-            return pin.updateFramePlacement(model, data, frame)  # noqa: B023
-
-        t_pin_tool = min(timeit.repeat(fk_tool, number=20000, repeat=5)) / 20000 * 1e6
-        diff = float(np.max(np.abs(fk_tool().homogeneous - arm.fk(q))))
-        lines.append(f"| {name} | {t_rk:.2f} | {kernel} | {t_pin:.2f} | {t_pin_tool:.2f} | {t_rk / t_pin:.2f}× | "
-                     f"{diff:.1e} |")
+        t_bare = time_us(lambda: pin.forwardKinematics(model, data, q))  # noqa: B023
+        variants = pin_fk_variants(pin, model, frame, q)
+        times, diff = [], 0.0
+        for fn in variants.values():
+            T = fn()
+            assert isinstance(T, np.ndarray) and T.shape == (4, 4) and not np.shares_memory(T, fn())
+            diff = max(diff, float(np.max(np.abs(T - arm.fk(q)))))
+            times.append(time_us(fn))
+        cheapest = min(times)
+        lines.append(f"| {name} | {t_rk:.2f} | {kernel} | {t_bare:.2f} | "
+                     + " | ".join(f"**{t:.2f}**" if t == cheapest else f"{t:.2f}" for t in times)
+                     + f" | {t_rk / cheapest:.2f}× | {t_rk / t_bare:.2f}× | {diff:.1e} |")
+    lines.append(f"\nload average {load_before:.2f} before, {os.getloadavg()[0]:.2f} after; bold: the cheapest "
+                 "like-for-like pinocchio call, the one the ratio is taken against")
     return "\n".join(lines)
 
 
