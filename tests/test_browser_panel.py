@@ -7,6 +7,7 @@ Skipped, saying why, where no browser can be started (no Playwright, no /usr/bin
 from __future__ import annotations
 
 import io
+import re
 import shutil
 import time
 from collections.abc import Callable, Iterator
@@ -95,27 +96,6 @@ class Page:
                                  f"the page shows: {shown[:1500]}") from None
         return loc
 
-    def shows(self, fragment: str, timeout_s: float) -> bool:
-        """Whether ``fragment`` shows within ``timeout_s`` (no failure: for retrying a lost keystroke)."""
-        try:
-            self.page.get_by_text(fragment).first.wait_for(timeout=timeout_s * 1000)
-            return True
-        except Exception:
-            return False
-
-    def numbers_until(self, values: dict[str, float], fragment: str, tries: int = 3) -> None:
-        """Type ``values`` into their number fields until ``fragment`` shows. Seen on this machine: now and then
-        a number typed into a field that already held one never reaches the server (the page shows it, the
-        panel keeps the old value), so the typing — not the behaviour under test — is repeated."""
-        for _ in range(tries - 1):
-            for label, v in values.items():
-                self.number(label, v)
-            if self.shows(fragment, 8.0):
-                return
-        for label, v in values.items():
-            self.number(label, v)
-        self.text(fragment)
-
     def tab(self, name: str) -> None:
         self.page.get_by_role("tab", name=name).click()
 
@@ -124,14 +104,32 @@ class Page:
         return self.page.locator(f"xpath=//label[normalize-space(.)='{label}']"
                                  "/ancestor::div[contains(@class,'mantine-Flex-root')][1]")
 
-    def number(self, label: str, value: float) -> None:
-        """Type into the number input of a labelled control (a number field or a slider's box)."""
+    def number(self, label: str, value: float, echo: str | None = None) -> None:
+        """Type into the number input of a labelled control (a number field or a slider's box), then wait for
+        ``echo``: the page's own line saying what the server now holds. (viser's page sends all inputs
+        through one 50 ms throttle that keeps only the newest message: typing on before the echo can lose an
+        edit, as it can for a person who types fast; robokin.panel.target_ui explains.)"""
         box = self.row(label).locator("input.mantine-NumberInput-input").first
         text = f"{value:g}"
         box.fill(text, force=True)  # no wait for a "stable" element (see click)
+        if echo is not None:
+            self.text(echo)
 
-    def type_text(self, label: str, text: str) -> None:
+    def target(self, xyz_mm, speed_mm_s: float | None = None) -> str:
+        """Type a target (and speed) on the Target tab, each field once its echo shows; returns the Move
+        button's label for it."""
+        if speed_mm_s is not None:
+            self.number("speed [mm/s]", speed_mm_s, f"speed {speed_mm_s:g} mm/s" if speed_mm_s > 0
+                        else "as fast as the joint limits allow")
+        for axis, v in zip("XYZ", xyz_mm):
+            self.number(f"{axis} [mm]", v, f"{axis} {v:g}," if axis != "Z" else f"Z {v:g} mm")
+        return f"Move to [{', '.join(f'{v:g}' for v in xyz_mm)}] mm"
+
+    def type_text(self, label: str, text: str, echo: str | None = None) -> None:
+        """Type into a text field, then wait for ``echo`` (see number)."""
         self.row(label).locator("input").first.fill(text, force=True)
+        if echo is not None:
+            self.text(echo)
 
     def select(self, label: str, option: str) -> None:
         """Pick ``option`` in the dropdown called ``label``."""
@@ -143,8 +141,8 @@ class Page:
         row = self.page.locator("tr").filter(has=self.page.locator("td", has_text=joint)).first
         return " ".join(row.inner_text().split())
 
-    def button(self, name: str):
-        """The visible button called ``name`` (every tab has its own Stop)."""
+    def button(self, name: str | re.Pattern):
+        """The visible button called ``name`` (every tab has its own Stop); a pattern matches its label."""
         return self.page.get_by_role("button", name=name, exact=True).filter(visible=True).first
 
     def click(self, name: str) -> None:
@@ -154,7 +152,7 @@ class Page:
         b.wait_for(timeout=WAIT_S * 1000)
         b.dispatch_event("click")
 
-    def disabled(self, name: str) -> bool:
+    def disabled(self, name: str | re.Pattern) -> bool:
         return self.button(name).is_disabled()
 
     def shot(self, name: str) -> Path:
@@ -240,18 +238,15 @@ def test_joint_slider_moves_the_simulated_servo(page, panel):
     page.shot("jogged")
 
 
-@pytest.mark.xfail(strict=False, reason="issue 11, open: a number typed into a field that already holds one is "
-                   "sometimes never applied by the panel (seen in about half the runs on this machine); under study")
 def test_typed_target_moves_the_tool_there(page, panel):
     session = panel.session
     page.tab("Target")
     target_mm = np.array([200.0, -40.0, 120.0])
-    for axis, v in zip("XYZ", target_mm):
-        page.number(f"{axis} [mm]", v)
+    move = page.target(target_mm)
     page.text("IK: solution")
-    wait_for(lambda: not page.disabled("Move"), "Move enabled")
+    wait_for(lambda: not page.disabled(move), "Move enabled")
     page.shot("target_preview")
-    page.click("Move")
+    page.click(move)
     page.text("reached [")
     p_servos = session.arm.fk(servo_joints(session))[:3, 3] * 1000
     assert np.linalg.norm(p_servos - target_mm) < 2.0, p_servos
@@ -260,35 +255,31 @@ def test_typed_target_moves_the_tool_there(page, panel):
     page.shot("target_reached")
 
 
-@pytest.mark.xfail(strict=False, reason="issue 11, open: a number typed into a field that already holds one is "
-                   "sometimes never applied by the panel (seen in about half the runs on this machine); under study")
 def test_out_of_reach_target_shows_the_reason_and_moves_nothing(page, panel):
     session = panel.session
     page.tab("Target")
     before = len(session.sim.log)
     q_before = servo_joints(session)
-    page.number("X [mm]", 2000)
+    page.number("X [mm]", 2000, "X 2000,")
     page.text("unreachable")
     page.text("no solution")
-    assert page.disabled("Move")
+    assert page.disabled(re.compile(r"^Move to \[2000, "))  # the button names the target it has no way to
     page.shot("unreachable")
     assert goal_writes(session, before) == []
     np.testing.assert_allclose(servo_joints(session), q_before, atol=1e-9)
 
 
-@pytest.mark.xfail(strict=False, reason="issue 11, open: a number typed into a field that already holds one is "
-                   "sometimes never applied by the panel (seen in about half the runs on this machine); under study")
 def test_stop_decelerates_and_holds(page, panel):
     session = panel.session
     page.tab("Target")
     q_start = servo_joints(session)
     start = session.arm.fk(q_start)[:3, 3] * 1000
     far = np.array([-20.0, 220.0, 60.0])
-    page.number("speed [mm/s]", 80)  # a move of seconds: time to press Stop on the way
-    page.numbers_until({f"{axis} [mm]": v for axis, v in zip("XYZ", far)}, "IK: solution")
-    wait_for(lambda: not page.disabled("Move"), "Move enabled")
+    move = page.target(far, speed_mm_s=80)  # a move of seconds: time to press Stop on the way
+    page.text("IK: solution")
+    wait_for(lambda: not page.disabled(move), "Move enabled")
     before = len(session.sim.log)
-    page.click("Move")
+    page.click(move)
     wait_for(lambda: len(goal_writes(session, before)) > 10, "the goal stream to begin")
     wait_for(lambda: np.max(np.abs(servo_joints(session) - q_start)) > np.radians(3), "the arm to be on its way")
     page.click("Stop")
@@ -304,11 +295,9 @@ def test_stop_decelerates_and_holds(page, panel):
     assert np.linalg.norm(p_hold - far) > 10.0  # it stopped on the way...
     assert np.linalg.norm(p_hold - start) > 5.0  # ...after it had started
     page.shot("stopped")
-    page.number("speed [mm/s]", 0)
+    page.number("speed [mm/s]", 0, "as fast as the joint limits allow")
 
 
-@pytest.mark.xfail(strict=False, reason="issue 11, open: a number typed into a field that already holds one is "
-                   "sometimes never applied by the panel (seen in about half the runs on this machine); under study")
 def test_registers_by_name_read_write_and_errors_where_they_happen(page, panel):
     session = panel.session
     page.tab("Registers")
@@ -320,16 +309,13 @@ def test_registers_by_name_read_write_and_errors_where_they_happen(page, panel):
     assert " ".join(row.inner_text().split()) == f"44 velocity_limit {vl} {si} RW EEPROM"
     page.select("register", "led")
     page.number("value (raw)", 1)
-    page.click("Write")
+    page.click("Write 1 to led")  # the button says what the server will write
     page.text("servo 11 led := 1")
     assert session.sim.servo(11).get(Register.LED) == 1  # the servo got it
     page.select("register", "return_delay_time")  # the e-manual's range is 0..254
-    for _ in range(3):  # (a lost keystroke leaves the old value, which the servo refuses: type again)
-        before = len(session.sim.log)
-        page.number("value (raw)", 300)
-        page.click("Write")
-        if page.shows("return_delay_time = 300 is outside [0, 254]", 8.0):
-            break
+    page.number("value (raw)", 300)
+    before = len(session.sim.log)
+    page.click("Write 300 to return_delay_time")
     page.text("return_delay_time = 300 is outside [0, 254]")
     page.click("Read table")  # a positive control: the tab still talks to the servo...
     page.text("items read")
@@ -359,15 +345,13 @@ def test_a_page_without_the_token_sees_nothing_and_a_second_page_watches(browser
         ctx.close()
 
 
-@pytest.mark.xfail(strict=False, reason="issue 11, open: a number typed into a field that already holds one is "
-                   "sometimes never applied by the panel (seen in about half the runs on this machine); under study")
 def test_motion_file_loads_plays_and_records(page, panel, tmp_path):
     session = panel.session
     path = tmp_path / "MOTION.yaml"
     path.write_text("arm: openmanipulator_x\nunits: {length: mm, angle: deg}\nkeyframes:\n"
                     "  - {name: up, joints: [15, -10, 10, 0]}\n  - {name: down, joints: [-15, 0, 0, 10]}\n")
     page.tab("Motions")
-    page.type_text("file", str(path))
+    page.type_text("file", str(path), f"file: {path}")
     page.click("Load")
     page.text("MOTION.yaml: 2 keyframe(s)")
     page.click("Preview on ghost")
@@ -378,7 +362,7 @@ def test_motion_file_loads_plays_and_records(page, panel, tmp_path):
     page.click("Record keyframe")
     page.text("recorded keyframe k3")
     out = tmp_path / "recorded.yaml"
-    page.type_text("file", str(out))
+    page.type_text("file", str(out), f"file: {out}")
     page.click("Save")
     page.text("saved 3 keyframe(s)")
     from robokin.motion import load_motion

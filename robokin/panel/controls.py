@@ -7,8 +7,6 @@ ignored, so only a person's input moves the arm.
 
 from __future__ import annotations
 
-import threading
-import traceback
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -19,22 +17,17 @@ from robokin.panel.motions_ui import MotionsTab
 from robokin.panel.registers import read_table, reboot, table_markdown, writable_names, write_register
 from robokin.panel.scene import ArmView, _wxyz
 from robokin.panel.skin_view import SkinLayer
-from robokin.transforms import pose_from_xyz_rpy, rpy_from_rotation
+from robokin.panel.target_ui import TargetTab
+from robokin.panel.target_ui import fmt as _fmt
+from robokin.transforms import rpy_from_rotation
 
 if TYPE_CHECKING:
     import viser
 
     from robokin.panel.server import Panel
 
-GHOST_MIN_RAD = 1e-3
-"""The ghost shows only a solution at least this far (rad / m, any joint) from where the arm is."""
 SLIDER_FOLLOW_STEPS = 5
 """Sliders follow the arm when it is more than this many slider steps away from them."""
-
-
-def _fmt(v: float) -> str:
-    out = f"{v:.4g}"
-    return "0" if out == "-0" else out
 
 
 class ClientPanel:
@@ -52,9 +45,6 @@ class ClientPanel:
         self._rad_per = self._spec.angle_unit.to_si
         self._jf = np.array([self._rad_per if j.is_revolute else self._m_per for j in self._spec.joints])
         self._readout_text = ""
-        self._preview_lock = threading.Lock()
-        self._preview_pending: tuple[np.ndarray, bool, float | None] | None = None
-        self._preview_running = False
         self._token_box = None
 
     # ------------------------------------------------------------------------------------------ token
@@ -82,7 +72,7 @@ class ClientPanel:
         with tabs.add_tab("Arm"):
             self._build_arm_tab(q)
         with tabs.add_tab("Target"):
-            self._build_target_tab(q)
+            self.target_tab = TargetTab(self, gui, q)
         with tabs.add_tab("Motions"):
             self.motions = MotionsTab(self, gui)
         with tabs.add_tab("Registers"):
@@ -99,10 +89,10 @@ class ClientPanel:
         self.gizmo = scene.add_transform_controls("/target", scale=0.25 * self.arm.reach_m,
                                                   position=tuple(T[:3, 3]), wxyz=tuple(_wxyz(T[:3, :3])),
                                                   disable_rotations=True)
-        self.gizmo.on_update(self._on_gizmo)
+        self.gizmo.on_update(self.target_tab.on_gizmo)
         self.live.update(q)
         self.built = True
-        self._request_preview()
+        self.target_tab.request_preview()
 
     def _build_arm_tab(self, q: np.ndarray) -> None:
         gui = self.client.gui
@@ -132,33 +122,6 @@ class ClientPanel:
         self.stop_arm.on_click(lambda e: self.panel.stop())
         self.arm_status = gui.add_markdown("")
 
-    def _build_target_tab(self, q: np.ndarray) -> None:
-        gui = self.client.gui
-        T = self.arm.fk(q)
-        p = T[:3, 3] / self._m_per
-        rpy = rpy_from_rotation(T[:3, :3]) / self._rad_per
-        lu, au = self.panel.length_unit, self.panel.angle_unit
-        gui.add_markdown(f"Type a target or drag the gizmo; the ghost shows the solution ({lu}, {au}).")
-        self.xyz = [gui.add_number(f"{a} [{lu}]", round(float(v), 3), step=0.1 if lu == "mm" else 0.001)
-                    for a, v in zip("XYZ", p)]
-        self.use_rpy = gui.add_checkbox("orientation (RPY)", False, hint="also set the tool's orientation")
-        self.rpy = [gui.add_number(f"{a} [{au}]", round(float(v), 3), step=0.1 if au == "deg" else 0.001,
-                                   visible=False) for a, v in zip(("roll", "pitch", "yaw"), rpy)]
-        self.linear = gui.add_checkbox("straight line", False, hint="the tool moves along a straight line")
-        self.speed = gui.add_number(f"speed [{lu}/s]", 0.0, min=0.0, step=1.0,
-                                    hint="the tool's speed; 0: as fast as the joint limits allow")
-        self.ik_status = gui.add_markdown("")
-        self.move_btn = gui.add_button("Move", disabled=True, hint="the same pipeline and safety as robokin move")
-        self.stop_btn = gui.add_button("Stop", color="red", hint="decelerate within the limits and hold")
-        self.here_btn = gui.add_button("Target = tool", hint="put the target where the tool is")
-        self.target_status = gui.add_markdown("")
-        for h in (*self.xyz, *self.rpy, self.linear, self.speed):
-            h.on_update(self._on_target_input)
-        self.use_rpy.on_update(self._on_use_rpy)
-        self.move_btn.on_click(self._on_move)
-        self.stop_btn.on_click(lambda e: self.panel.stop())
-        self.here_btn.on_click(self._on_here)
-
     def _build_registers_tab(self) -> None:
         gui = self.client.gui
         s = self.panel.session
@@ -172,6 +135,9 @@ class ClientPanel:
         self.reg_status = gui.add_markdown("")
         self.reg_table = gui.add_markdown("")
         self.servo_dd.on_update(self._on_servo_pick)
+        self.reg_dd.on_update(lambda e: self._echo_write())
+        self.reg_value.on_update(lambda e: self._echo_write())
+        self._echo_write()
         self.read_btn.on_click(lambda e: self._registers("read"))
         self.write_btn.on_click(lambda e: self._registers("write", e.client_id))
         self.reboot_btn.on_click(lambda e: self._registers("reboot", e.client_id))
@@ -186,13 +152,11 @@ class ClientPanel:
         for h in (self.torque_on, self.torque_off, *self.sliders, self.write_btn, self.reboot_btn,
                   *self.motions.motion_controls()):
             h.disabled = not controller
-        self.move_btn.disabled = not controller or self.ghost_q is None
-
-    ghost_q: np.ndarray | None = None
+        self.target_tab.move_btn.disabled = not controller or self.target_tab.ghost_q is None
 
     # ------------------------------------------------------------------------------------------ status
     def show(self, tab: str, text: str, error: bool) -> None:
-        md = {"arm": self.arm_status, "target": self.target_status, "motions": self.motions.status,
+        md = {"arm": self.arm_status, "target": self.target_tab.status, "motions": self.motions.status,
               "registers": self.reg_status}[tab]
         md.content = f"⚠ **{text}**" if error else text
         if error:
@@ -219,7 +183,7 @@ class ClientPanel:
 
     def motion_finished(self, q: np.ndarray) -> None:
         self._sync_sliders(q)
-        self._request_preview()
+        self.target_tab.request_preview()
 
     def _sync_sliders(self, q: np.ndarray) -> None:
         """Sliders follow the arm where it went some other way (by hand, a target, another page): compared with
@@ -263,107 +227,14 @@ class ClientPanel:
         if why:
             self.show("arm", why, True)
 
-    # ------------------------------------------------------------------------------------------ target
-    def target(self) -> np.ndarray:
-        """The typed target in SI: a point (3,) or, with orientation, a pose (4, 4)."""
-        p = np.array([h.value for h in self.xyz], dtype=float) * self._m_per
-        if not self.use_rpy.value:
-            return p
-        return pose_from_xyz_rpy(p, np.array([h.value for h in self.rpy], dtype=float) * self._rad_per)
-
-    def speed_m_s(self) -> float | None:
-        v = float(self.speed.value or 0.0)
-        return v * self._m_per if v > 0 else None
-
-    def _on_use_rpy(self, event) -> None:
-        for h in self.rpy:
-            h.visible = bool(self.use_rpy.value)
-        self.gizmo.disable_rotations = not self.use_rpy.value
-        self._on_target_input(event)
-
-    def _on_target_input(self, event) -> None:
-        if event.client is None:
-            return
-        T = self.target()
-        self.gizmo.position = tuple(T[:3, 3] if T.shape == (4, 4) else T)
-        if T.shape == (4, 4):
-            self.gizmo.wxyz = tuple(_wxyz(T[:3, :3]))
-        self._request_preview()
-
-    def _on_gizmo(self, event) -> None:
-        if event.client is None:
-            return
-        p = np.asarray(self.gizmo.position) / self._m_per
-        for h, v in zip(self.xyz, p):
-            h.value = round(float(v), 3)
-        if self.use_rpy.value:
-            from viser.transforms import SO3
-
-            rpy = rpy_from_rotation(SO3(np.asarray(self.gizmo.wxyz)).as_matrix()) / self._rad_per
-            for h, v in zip(self.rpy, rpy):
-                h.value = round(float(v), 3)
-        self._request_preview()
-
-    def _on_here(self, event) -> None:
-        T = self.arm.fk(self.panel.joints_now())
-        for h, v in zip(self.xyz, T[:3, 3] / self._m_per):
-            h.value = round(float(v), 3)
-        for h, v in zip(self.rpy, rpy_from_rotation(T[:3, :3]) / self._rad_per):
-            h.value = round(float(v), 3)
-        self.gizmo.position = tuple(T[:3, 3])
-        self._request_preview()
-
-    def _request_preview(self) -> None:
-        """Solve the newest target in a worker (drags send many updates; only the last one counts)."""
-        with self._preview_lock:
-            self._preview_pending = (self.target(), bool(self.linear.value), self.speed_m_s())
-            if self._preview_running:
-                return
-            self._preview_running = True
-        threading.Thread(target=self._preview_worker, name="panel-preview", daemon=True).start()
-
-    def _preview_worker(self) -> None:
-        while True:
-            with self._preview_lock:
-                job = self._preview_pending
-                self._preview_pending = None
-                if job is None:
-                    self._preview_running = False
-                    return
-            target, linear, speed_m_s = job
-            try:
-                q_goal, path = self.panel.preview(target, linear, speed_m_s)
-            except Exception as exc:  # RobokinError: the reason; anything else must not end the previews
-                if not isinstance(exc, (RobokinError, ValueError)):
-                    traceback.print_exc()
-                self.ghost_q = None
-                self.ghost.set_visible(False)
-                self.ik_status.content = f"⚠ **no solution: {exc}**"
-                self.move_btn.disabled = True
-                continue
-            self.ghost_q = q_goal
-            here = self.panel.session.last_joints
-            moves = here is None or float(np.max(np.abs(q_goal - here))) > GHOST_MIN_RAD
-            self.ghost.set_visible(moves)  # a ghost on top of the arm would only hide it
-            self.ghost.update(q_goal)
-            self.ghost.show_path(path if moves else None)
-            joints = ", ".join(f"{n} {_fmt(v)}" for n, v in zip(self.arm.joint_names,
-                                                                  self._spec.to_config_units(q_goal)))
-            self.ik_status.content = f"IK: solution ({joints}); tool path {len(path)} points"
-            self.move_btn.disabled = not self.controller
-
-    def _on_move(self, event) -> None:
-        if self.ghost_q is None:
-            self.show("target", "no solution for this target: nothing moves", True)
-            return
-        self.target_status.content = "moving…"
-        why = self.panel.move_to(event.client_id, self.target(), bool(self.linear.value), self.speed_m_s())
-        if why:
-            self.show("target", why, True)
-
     # ------------------------------------------------------------------------------------------ registers
     def _servo_id(self) -> int:
         return int(str(self.servo_dd.value).split()[0])
+
+    def _echo_write(self) -> None:
+        """The Write button says what the server will write (a value typed within 50 ms of another edit can be
+        lost on its way from the page: see robokin.panel.target_ui)."""
+        self.write_btn.label = f"Write {int(self.reg_value.value)} to {self.reg_dd.value}"
 
     def _on_servo_pick(self, event) -> None:
         names = writable_names(self.panel.session, self._servo_id())

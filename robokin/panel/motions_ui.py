@@ -25,6 +25,7 @@ class MotionsTab:
         self.panel = page.panel
         self.motion: Motion | None = None
         self.path_box = gui.add_text("file", "MOTION.yaml", hint=f"relative to {self.panel.motion_dir}")
+        self.file_echo = gui.add_markdown("")
         self.load_btn = gui.add_button("Load")
         self.preview_btn = gui.add_button("Preview on ghost")
         self.play_btn = gui.add_button("Play", hint="as robokin play: a smooth approach to the first keyframe, "
@@ -42,9 +43,15 @@ class MotionsTab:
         self.record_btn.on_click(lambda e: self._guard(self._record))
         self.clear_btn.on_click(lambda e: self._guard(self._clear))
         self.save_btn.on_click(lambda e: self._guard(self._save))
+        self.path_box.on_update(lambda e: self._echo_file())
+        self._echo_file()
 
     def motion_controls(self) -> list:
         return [self.play_btn]
+
+    def _echo_file(self) -> None:
+        """Say which file Load and Save use (what the server holds: see robokin.panel.target_ui)."""
+        self.file_echo.content = f"file: `{self._file()}`"
 
     def _file(self) -> Path:
         p = Path(str(self.path_box.value).strip() or "MOTION.yaml").expanduser()
