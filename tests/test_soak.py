@@ -16,13 +16,21 @@ def run_soak(*argv: str) -> subprocess.CompletedProcess:
 
 
 def test_a_short_soak_completes_its_moves_and_reports_them():
-    r = run_soak("--moves", "2", "--json")
+    r = run_soak("--moves", "2", "--floor-s", "0.2", "--json")
     assert r.returncode == 0, r.stderr
     report = json.loads(r.stdout)
     assert report["moves"] == 2 and report["moves_limit"] == 2
-    assert report["cycles"] > 0 and report["cycle_intervals"] > 0
-    assert 0 <= report["deadline_misses"] <= report["cycle_intervals"]
-    assert sum(report["cycle_histogram"].values()) == report["cycle_intervals"]
+    assert report["cycles"] > 0 and report["host_cycle_intervals"] > 0
+    assert 0 <= report["host_cycle_misses"] <= report["host_cycle_intervals"]
+    assert sum(report["cycle_histogram"].values()) == report["host_cycle_intervals"]
+    goals = report["goal_stream"]  # from sim-bus --trace: every goal the host streamed, as the servos got it
+    if report["failed_moves"] == 0:
+        assert goals["intervals"] == report["cycles"] - report["moves"]
+    assert report["deadline_misses"] == goals["deadline_misses"] <= goals["intervals"]
+    assert len(goals["worst_intervals_ms"]) == min(10, goals["deadline_misses"])
+    assert all(ms > 20 for ms in goals["worst_intervals_ms"])
+    floor = report["platform_floor"]
+    assert floor["sleeps"] == 20 and 0 <= floor["over_2_periods"] <= 20
     assert report["deadline_s"] == 0.02 and report["rate_hz"] == 100
     assert report["failed_moves"] == len(report["failures"]) <= 2
     for f in report["failures"]:  # a failure says what, where and when
@@ -38,6 +46,7 @@ def test_a_short_soak_completes_its_moves_and_reports_them():
 
 
 def test_bad_arguments_exit_2_with_one_line():
-    for argv in (["--minutes", "0"], ["--rate", "-5"], ["--moves", "0"], ["--config", "/nonexistent.yaml"]):
+    for argv in (["--minutes", "0"], ["--rate", "-5"], ["--moves", "0"], ["--config", "/nonexistent.yaml"],
+                 ["--floor-s", "-1"]):
         r = run_soak(*argv)
         assert r.returncode == 2 and "Traceback" not in r.stderr and r.stdout == ""

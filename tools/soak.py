@@ -13,11 +13,14 @@ inside the joint limits.
 
 Measured:
 - cycles: goals streamed (``MoveReport.cycles``; failed moves count the cycles seen until they failed);
-- deadline misses: cycles longer than 2 periods. The session does not expose per-cycle times, so they are
-  measured from outside: the move's ``progress`` callback runs once per cycle, right after that cycle's goal
-  went out and its read-back came in, and the wall time between two calls is one cycle (sleep + SYNC_WRITE +
-  SYNC_READ + retries). The session's own ``stalls`` (cycles over 3 periods, after which the plan resumes on
-  its own time) and ``max_cycle_s`` are reported beside it;
+- deadline misses: goals that reached the servos more than 2 periods after the one before, measured on the
+  servos' side, from ``sim-bus --trace`` with the bus's own timestamps (``tools/soak_trace.py``);
+- host cycle misses, beside it: the wall time between two calls of the move's ``progress`` callback (which
+  runs once per cycle, after the goal went out and its read-back came in) over 2 periods. This also counts
+  the read-back's wait for a lost reply (up to 0.8 of a period) on top of the period, so it overstates what
+  the servos see. The session's own ``stalls`` (cycles over 3 periods, after which the plan resumes on its
+  own time) and ``max_cycle_s`` are reported too;
+- the platform's floor: bare sleeps of one period, for ``--floor-s`` after the soak, counted the same way;
 - retries: ``session.bus.retry_count`` (reads and acknowledged writes repeated after a timeout or a corrupt
   reply);
 - failed moves: exceptions and ``reached=False``, each with its message, move number and cycle;
@@ -53,6 +56,7 @@ from pathlib import Path
 
 import dynamixel_sdk.port_handler as sdk_port_handler
 import numpy as np
+from soak_trace import goal_stream_report, platform_floor
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -135,8 +139,8 @@ class Stats:
 
     def report(self) -> dict:
         return {"moves": self.moves, "failed_moves": self.failed, "failures": self.failures, "cycles": self.cycles,
-                "cycle_intervals": self.intervals, "deadline_misses": self.misses,
-                "deadline_miss_fraction": self.misses / self.intervals if self.intervals else 0.0,
+                "host_cycle_intervals": self.intervals, "host_cycle_misses": self.misses,
+                "host_cycle_miss_fraction": self.misses / self.intervals if self.intervals else 0.0,
                 "deadline_s": 2 * self.period_s, "max_cycle_s": round(self.max_cycle_s, 4),
                 "worst_cycles": [{"cycle_s": round(d, 4), "move": m, "cycle": c}
                                  for d, m, c in sorted(self.worst, reverse=True)],
@@ -205,8 +209,8 @@ def one_move(session: ArmSession, stats: Stats, k: int, pose: np.ndarray, rate_h
     return False
 
 
-def start_sim_bus(config: Path, link: str, faults: str, log) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "robokin", "sim-bus", str(config), "--link", link]
+def start_sim_bus(config: Path, link: str, faults: str, log, trace: str) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "robokin", "sim-bus", str(config), "--link", link, "--trace", trace]
     if faults:
         cmd += ["--faults", faults]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=log)
@@ -333,7 +337,8 @@ def soak(args: argparse.Namespace) -> dict:
     link = os.path.join(tmp, "arm")
     log = open(os.path.join(tmp, "sim-bus.log"), "w+b")  # noqa: SIM115 (closed in finally)
     load_start = os.getloadavg()
-    proc = start_sim_bus(args.config, link, args.faults, log)
+    trace = Path(tmp) / "trace.jsonl"
+    proc = start_sim_bus(args.config, link, args.faults, log, str(trace))
     if args.tracemalloc:
         tracemalloc.start()
     try:
@@ -361,22 +366,31 @@ def soak(args: argparse.Namespace) -> dict:
                 proc.kill()
                 proc.wait()
         log.close()
+        goals = goal_stream_report(trace, stats.period_s) if trace.exists() else {}
         shutil.rmtree(tmp, ignore_errors=True)
+    floor = {}
+    if args.floor_s > 0:
+        print(f"soak: the platform's floor: bare {stats.period_s * 1e3:g} ms sleeps for {args.floor_s:g} s",
+              file=sys.stderr, flush=True)
+        floor = platform_floor(stats.period_s, args.floor_s)
     machine = {"python": platform.python_version(), "platform": platform.platform(), "cpus": os.cpu_count(),
                "load_start": [round(x, 2) for x in load_start],
                "load_end": [round(x, 2) for x in os.getloadavg()], "nice": os.nice(0), "tracemalloc": args.tracemalloc}
     return {"config": str(args.config), "rate_hz": args.rate, "faults": args.faults, "minutes": args.minutes,
             "moves_limit": args.moves, "sdk_latency_ms": sdk_port_handler.LATENCY_TIMER,
             "no_timeout_while_waiting": args.no_timeout_while_waiting, **stats.report(),
-            **run, "extended_mode_set_on": prepared, "machine": machine}
+            **run, "goal_stream": goals, "deadline_misses": goals.get("deadline_misses"),
+            "deadline_miss_fraction": goals.get("deadline_miss_fraction"), "platform_floor": floor,
+            "extended_mode_set_on": prepared, "machine": machine}
 
 
 def progress_line(stats: Stats, elapsed: float, budget_s: float, retries: int) -> dict:
     frac = stats.misses / stats.intervals if stats.intervals else 0.0
     row = {"at_s": round(elapsed, 1), "moves": stats.moves, "failed": stats.failed, "cycles": stats.cycles,
-           "misses": stats.misses, "retries": retries, "rss_kib": rss_kib(), "load1": round(os.getloadavg()[0], 2)}
+           "host_cycle_misses": stats.misses, "retries": retries, "rss_kib": rss_kib(),
+           "load1": round(os.getloadavg()[0], 2)}
     print(f"soak: {elapsed / 60:.1f}/{budget_s / 60:.1f} min: {stats.moves} moves ({stats.failed} failed), "
-          f"{stats.cycles} cycles, {stats.misses} deadline misses ({frac:.3%}), {retries} retries, "
+          f"{stats.cycles} cycles, {stats.misses} host cycle misses ({frac:.3%}), {retries} retries, "
           f"RSS {row['rss_kib'] / 1024:.1f} MiB, load {row['load1']}", file=sys.stderr, flush=True)
     return row
 
@@ -384,11 +398,16 @@ def progress_line(stats: Stats, elapsed: float, budget_s: float, retries: int) -
 def summary(r: dict) -> str:
     mem = r["memory"]
     worst_f = max(r["max_following_error"].values(), default=0.0)
-    ok = (r["failed_moves"] == 0 and r["deadline_miss_fraction"] < 0.001 and mem["rss_growth_kib"] <= 1024
+    misses, frac = r["deadline_misses"], r["deadline_miss_fraction"]
+    ok = (r["failed_moves"] == 0 and frac is not None and frac < 0.001 and mem["rss_growth_kib"] <= 1024
           and mem.get("traced_growth_kib", 0) <= 256)
+    floor = r["platform_floor"]
+    floor_text = f"; the platform's floor {floor['fraction']:.3%} of bare sleeps" if floor else ""
+    goals = (f"{misses} goal-stream deadline misses > {r['deadline_s'] * 1000:.0f} ms ({frac:.3%}{floor_text})"
+             if frac is not None else "no trace: goal stream not measured")
     return (f"soak {'PASS' if ok else 'FAIL'}: {r['duration_s'] / 60:.1f} min at {r['rate_hz']:g} Hz, "
-            f"{r['moves']} moves ({r['failed_moves']} failed), {r['cycles']} cycles, {r['deadline_misses']} "
-            f"deadline misses > {r['deadline_s'] * 1000:.0f} ms ({r['deadline_miss_fraction']:.3%}; max cycle "
+            f"{r['moves']} moves ({r['failed_moves']} failed), {r['cycles']} cycles, {goals}, "
+            f"{r['host_cycle_misses']} host cycle misses ({r['host_cycle_miss_fraction']:.3%}; max cycle "
             f"{r['max_cycle_s'] * 1000:.0f} ms), {r['retries']} retries, max following error {worst_f:.2f} deg, "
             f"RSS {mem['rss_growth_kib'] / 1024:+.2f} MiB"
             + (f", traced {mem['traced_growth_kib']:+.1f} KiB" if "traced_growth_kib" in mem else "")
@@ -414,10 +433,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                          "(dynamixel-sdk polls, then checks the clock: a host off the CPU in between times out)")
     ap.add_argument("--no-tracemalloc", dest="tracemalloc", action="store_false",
                     help="do not trace allocations (tracemalloc slows every allocation)")
+    ap.add_argument("--floor-s", type=float, default=60.0, metavar="S",
+                    help="after the soak, time bare sleeps of one period for S seconds: the machine's own "
+                         "deadline misses (default 60; 0: skip)")
     ap.add_argument("--json", action="store_true", help="print the whole report as JSON on stdout")
     args = ap.parse_args(argv)
     if not args.minutes > 0:
         ap.error(f"--minutes must be > 0, got {args.minutes}")
+    if not args.floor_s >= 0:
+        ap.error(f"--floor-s must be >= 0, got {args.floor_s}")
     if not args.rate > 0:
         ap.error(f"--rate must be > 0 Hz, got {args.rate}")
     if args.retries is not None and args.retries < 0:
@@ -447,8 +471,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         for f in report["failures"]:
             print(f"failed: move {f.get('move')} ({f.get('kind')}) at cycle {f.get('cycle')}: {f['message']}")
-        print(json.dumps({k: report[k] for k in ("cycle_histogram", "worst_cycles", "max_following_error",
-                                                 "memory", "machine")}, indent=1))
+        print(json.dumps({k: report[k] for k in ("goal_stream", "platform_floor", "cycle_histogram", "worst_cycles",
+                                                 "max_following_error", "memory", "machine")}, indent=1))
     print(line, file=sys.stderr if args.json else sys.stdout)
     return 0
 
