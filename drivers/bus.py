@@ -361,7 +361,9 @@ class DynamixelBus:
         order they arrive (or ``fastSyncReadRx``), rather than through ``GroupSyncRead``, which drops each
         servo's error byte (a hardware alert raised mid-loop must not go unseen), or ``readRx`` per id, which
         throws away every later servo's reply while it waits for a lost one. Every reply is collected before
-        the first failure is raised."""
+        the first failure is raised. A retry asks only the servos whose reply was lost or corrupt (so with a
+        reply lost now and then, six servos fail a read no more often than one does); their values are then
+        a retry's time apart, a few ms."""
         ids = list(ids)
         if self.protocol != 2:
             raise DriverError("sync read needs Protocol 2.0; use bulk_read or read on Protocol 1.0")
@@ -378,19 +380,21 @@ class DynamixelBus:
         def decode(data) -> int:
             return int.from_bytes(bytes(data[:size]), "little", signed=first.signed)
 
+        out: dict[int, int] = {}  # kept across retries
+
         def once() -> dict[int, int]:
-            result = self._ph.syncReadTx(port, first.address, size, list(ids), len(ids), fast)
+            want = [sid for sid in ids if sid not in out]
+            result = self._ph.syncReadTx(port, first.address, size, want, len(want), fast)
             if result != sdk.COMM_SUCCESS:
                 raise CommunicationError(f"sync read of {name}: {self._ph.getTxRxResult(result)}")
-            out: dict[int, int] = {}
             failures: list[tuple[int, int, int]] = []
             if fast:
-                raw, result, _ = self._ph.fastSyncReadRx(port, sdk.BROADCAST_ID, (size + 4) * len(ids))
+                raw, result, _ = self._ph.fastSyncReadRx(port, sdk.BROADCAST_ID, (size + 4) * len(want))
                 if result != sdk.COMM_SUCCESS:
                     kind = NoReplyError if result == sdk.COMM_RX_TIMEOUT else CorruptReplyError
-                    raise kind(f"fast sync read of {name} from ids {ids}: {self._ph.getTxRxResult(result)} "
+                    raise kind(f"fast sync read of {name} from ids {want}: {self._ph.getTxRxResult(result)} "
                                "(one silent servo spoils the whole packet)", None, name)
-                for k, sid in enumerate(ids):
+                for k, sid in enumerate(want):
                     block = raw[k * (size + 4):(k + 1) * (size + 4)]
                     if len(block) < size + 4 or block[1] != sid:
                         raise CorruptReplyError(f"servo {sid}, {name}: fast sync read reply out of order", sid, name)
@@ -398,8 +402,8 @@ class DynamixelBus:
                     if block[0]:
                         failures.append((sid, sdk.COMM_SUCCESS, block[0]))
             else:
-                replies, result = self._status_packets(port, ids, size)
-                for sid in ids:
+                replies, result = self._status_packets(port, want, size)
+                for sid in want:
                     if sid in replies:
                         error, data = replies[sid]
                         out[sid] = decode(data)
@@ -409,7 +413,7 @@ class DynamixelBus:
                         failures.append((sid, sdk.COMM_RX_TIMEOUT if result == sdk.COMM_SUCCESS else result, 0))
             for sid, result, error in failures:
                 self._check(result, error, sid, "fast sync read" if fast else "sync read", name)
-            return out
+            return {sid: out[sid] for sid in ids}
 
         return self._retry(once, retries=retries)
 

@@ -135,6 +135,33 @@ def test_sync_read_names_the_silent_servo(arm):
         bus.sync_read(Register.PRESENT_POSITION, [11, 12, 13], fast=True)
 
 
+def sync_reads_asked(sim, since: int) -> list[list[int]]:
+    """The ids each SYNC_READ the servos received after log entry ``since`` asked for (params: address, length,
+    ids)."""
+    return [list(i.params[4:]) for i in list(sim.log)[since:] if i.inst == 0x82]
+
+
+def test_a_sync_read_retry_asks_only_the_servos_that_did_not_answer(arm):
+    servos, sim, bus = arm
+    for sid, ticks in ((11, 1000), (12, 2000), (13, 3000)):
+        bus.write(sid, Register.HOMING_OFFSET, ticks - 2048)
+    sim.faults.silent.add(12)
+    n = len(sim.log)
+    with pytest.raises(NoReplyError, match="servo 12"):
+        bus.sync_read(Register.PRESENT_POSITION, [11, 12, 13])
+    assert sync_reads_asked(sim, n) == [[11, 12, 13]] + [[12]] * bus.retries
+    sim.faults.silent.clear()
+    sim.faults.drop = 0.3  # (seeded) replies lost now and then: each retry re-asks only the lost ones
+    sim._rng.seed(5)
+    bus.retries = 8
+    n = len(sim.log)
+    for _ in range(20):
+        assert bus.sync_read(Register.PRESENT_POSITION, [11, 12, 13]) == {11: 1000, 12: 2000, 13: 3000}
+    asked = sync_reads_asked(sim, n)
+    assert len(asked) > 20 and any(0 < len(a) < 3 for a in asked)  # some reads needed a retry, of fewer servos
+    assert all(set(a) <= {11, 12, 13} and a == sorted(a) for a in asked)
+
+
 def test_wrong_baud_rate_hears_nothing_and_scan_finds_all_rates():
     servos = make_servos("XM430-W350", (1,), baudrate=57600) + make_servos("XL330-M288", (5,))
     with sim_url(servos) as (sim, url), DynamixelBus(url, 1_000_000, retries=0) as bus:
