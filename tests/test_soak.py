@@ -16,7 +16,7 @@ def run_soak(*argv: str) -> subprocess.CompletedProcess:
 
 
 def test_a_short_soak_completes_its_moves_and_reports_them():
-    r = run_soak("--moves", "2", "--floor-s", "0.2", "--json")
+    r = run_soak("--moves", "2", "--floor-s", "0.2", "--tracemalloc", "--json")
     assert r.returncode == 0, r.stderr
     report = json.loads(r.stdout)
     assert report["moves"] == 2 and report["moves_limit"] == 2

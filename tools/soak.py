@@ -25,8 +25,12 @@ Measured:
   reply);
 - failed moves: exceptions and ``reached=False``, each with its message, move number and cycle;
 - max following error per joint (``MoveReport.max_following_error``; deg for revolute joints, mm prismatic);
-- memory: this process's RSS (``/proc/self/status``) and tracemalloc's traced total and top growth, from the
-  end of the first minute (or of the first sixth of a shorter run) to the end.
+- memory: this process's RSS (``/proc/self/status``), from the end of the first minute (or of the first sixth of
+  a shorter run) to the end; with ``--tracemalloc`` also tracemalloc's traced total and top growth (off by
+  default: tracing every allocation slows the loop whose deadline misses are measured; BENCHMARKS.md, "Soak").
+
+The compiled IK kernel, when numba has it cached, is loaded before the first move, as a long-running program
+has it (else it would load mid-run, a one-time step of ~150 MiB of RSS).
 
 ``--retries N``, ``--sdk-latency-ms MS`` and ``--no-timeout-while-waiting`` are what-ifs (the bus's retries; the
 latency timer dynamixel-sdk's packet timeout allows for; no timeout while a reply waits in the port) that measure
@@ -64,6 +68,7 @@ sys.path.insert(0, str(ROOT))
 from drivers.control_table import Register  # noqa: E402
 from drivers.errors import DriverError  # noqa: E402
 from robokin.errors import RobokinError  # noqa: E402
+from robokin.ik import compiled  # noqa: E402
 from robokin.session import ArmSession, connect  # noqa: E402
 
 DEFAULT_CONFIG = ROOT / "configs" / "widowx_250_6dof.yaml"
@@ -331,6 +336,15 @@ def run_moves(session: ArmSession, proc: subprocess.Popen, args: argparse.Namesp
             "max_following_error": following_in_units(session, stats.max_following)}
 
 
+def preload_kernel() -> float | None:
+    """Load the compiled IK kernel (when numba has it cached) before anything is measured, as a long-running
+    program has it: otherwise it loads mid-soak, once Python IK has used 0.5 s (``robokin.ik.compiled``'s auto
+    mode), and its one step of ~150 MiB reads as memory growth. Seconds taken, or None (not cached)."""
+    if not compiled.cached():
+        return None
+    return round(compiled.warm(), 2)
+
+
 def soak(args: argparse.Namespace) -> dict:
     stats = Stats(1.0 / args.rate)
     tmp = tempfile.mkdtemp(prefix="robokin-soak-")
@@ -348,6 +362,7 @@ def soak(args: argparse.Namespace) -> dict:
         except (RobokinError, DriverError) as exc:
             raise SystemExit(f"soak: cannot connect to the sim-bus: {exc}") from None
         with session:
+            kernel_s = preload_kernel()
             if args.retries is not None:
                 session.bus.retries = args.retries
             if args.sdk_latency_ms is not None:  # read by the SDK's setPacketTimeout at every packet
@@ -379,7 +394,8 @@ def soak(args: argparse.Namespace) -> dict:
     return {"config": str(args.config), "rate_hz": args.rate, "faults": args.faults, "minutes": args.minutes,
             "moves_limit": args.moves, "sdk_latency_ms": sdk_port_handler.LATENCY_TIMER,
             "no_timeout_while_waiting": args.no_timeout_while_waiting, **stats.report(),
-            **run, "goal_stream": goals, "deadline_misses": goals.get("deadline_misses"),
+            **run, "kernel_preloaded_s": kernel_s, "goal_stream": goals,
+            "deadline_misses": goals.get("deadline_misses"),
             "deadline_miss_fraction": goals.get("deadline_miss_fraction"), "platform_floor": floor,
             "extended_mode_set_on": prepared, "machine": machine}
 
@@ -431,8 +447,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--no-timeout-while-waiting", action="store_true",
                     help="what-if: the port declares no packet timeout while reply bytes are waiting in it "
                          "(dynamixel-sdk polls, then checks the clock: a host off the CPU in between times out)")
+    ap.add_argument("--tracemalloc", action="store_true",
+                    help="also trace allocations, for where memory grows (slows every allocation, and with it "
+                         "the loop whose deadlines are measured)")
     ap.add_argument("--no-tracemalloc", dest="tracemalloc", action="store_false",
-                    help="do not trace allocations (tracemalloc slows every allocation)")
+                    help="do not trace allocations (the default)")
     ap.add_argument("--floor-s", type=float, default=60.0, metavar="S",
                     help="after the soak, time bare sleeps of one period for S seconds: the machine's own "
                          "deadline misses (default 60; 0: skip)")
