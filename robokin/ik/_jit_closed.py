@@ -142,9 +142,23 @@ def pick(cands, count, L, modified, B, Tt, lower, upper, p_t, R_t, pose, q_near,
     distance to it (stable), drop duplicates (every joint within 1e-4 of a kept one), keep those that FK
     puts within the tolerances, into ``sols`` / ``errs`` (position m, angle rad); with ``pick_one`` only
     the nearest that passes. Returns how many were kept."""
+    return pick_into(cands, count, L, modified, B, Tt, lower, upper, p_t, R_t, pose, q_near, tol_m, tol_rad,
+                     pick_one, sols, errs, pick_scratch(cands.shape[0], L.shape[0]))
+
+
+@njit(cache=True, nogil=True)
+def pick_scratch(rows, n):
+    """Scratch arrays for :func:`pick_into` (``rows`` candidates of ``n`` joints): fitted, kept, distances,
+    order, and an FK workspace."""
+    return np.empty((rows, n)), np.empty((rows, n)), np.empty(rows), np.empty(rows, dtype=np.int64), workspace(n)
+
+
+@njit(cache=True, nogil=True)
+def pick_into(cands, count, L, modified, B, Tt, lower, upper, p_t, R_t, pose, q_near, tol_m, tol_rad, pick_one,
+              sols, errs, scratch):
+    """:func:`pick` with caller-owned scratch arrays (from :func:`pick_scratch`, at least ``count`` rows)."""
     n = L.shape[0]
-    fitted = np.empty((count, n))
-    dist = np.empty(count)
+    fitted, kept, dist, order, ws = scratch
     m = 0
     for i in range(count):
         if fit_nearest(cands[i], L, lower, upper, q_near, fitted[m]):
@@ -153,10 +167,14 @@ def pick(cands, count, L, modified, B, Tt, lower, upper, p_t, R_t, pose, q_near,
                 s += (fitted[m, j] - q_near[j]) ** 2
             dist[m] = math.sqrt(s)
             m += 1
-    order = np.argsort(dist[:m], kind="mergesort")
-    kept = np.empty((m, n))
+    for i in range(m):  # stable insertion sort by distance (a handful of rows)
+        order[i] = i
+        k = i
+        while k > 0 and dist[order[k - 1]] > dist[i]:
+            order[k] = order[k - 1]
+            k -= 1
+        order[k] = i
     n_kept = 0
-    ws = workspace(n)
     T, axes, origins = ws[0], ws[1], ws[2]
     e = ws[6]
     n_out = 0
@@ -200,13 +218,14 @@ def waist_planar_many(W, L, modified, B, Tt, lower, upper, P_t, R_t, pose, Q0, s
     cands = np.empty((16, n))
     sols = np.empty((16, n))
     errs = np.empty((16, 2))
+    scratch = pick_scratch(16, n)
     for i in range(P_t.shape[0]):
         if pose:
             count = waist_planar_pose(W, P_t[i], R_t[i], cands)
         else:
             count = waist_planar_point(W, P_t[i], Q0[i, 1] + s3 * Q0[i, 2] + s4 * Q0[i, 3], cands)
-        got = pick(cands, count, L, modified, B, Tt, lower, upper, P_t[i], R_t[i if pose else 0], pose, Q0[i],
-                   tol_m, tol_rad, True, sols, errs)
+        got = pick_into(cands, count, L, modified, B, Tt, lower, upper, P_t[i], R_t[i if pose else 0], pose, Q0[i],
+                        tol_m, tol_rad, True, sols, errs, scratch)
         success[i] = got > 0
         if got:
             Q[i] = sols[0]
