@@ -20,10 +20,11 @@ import numpy as np
 from robokin.chain import Chain
 from robokin.config import load_arm_spec
 from robokin.errors import JointValueError, TargetError
-from robokin.ik import compiled
+from robokin.ik import compiled, two_link
 from robokin.ik.analytic import ClosedForm, Planar2R, SphericalWrist, WaistPlanar, fit_to_limits_batch
 from robokin.ik.batch import solve_batch
 from robokin.ik.numeric import WRIST_SEEDS, search, search_compiled, wrist_centre_search
+from robokin.ik.parallel import ParallelAxes, WaistTwoLink
 from robokin.ik.result import IKOptions, IKResult, Solver, Target
 from robokin.spec import ArmSpec
 
@@ -72,6 +73,10 @@ class Arm:
         self.planar2r = Planar2R.detect(self.chain)
         self.waist_planar = WaistPlanar.detect(self.chain)
         self.spherical_wrist = SphericalWrist.detect(self.chain)
+        self.parallel_axes = ParallelAxes.detect(self.chain) if self.planar2r is None else None
+        self.waist_two_link = (WaistTwoLink.detect(self.chain)
+                               if self.waist_planar is None and self.parallel_axes is None else None)
+        self._wrist_centre0 = two_link.wrist_centre_at_zero(self.chain, self.spherical_wrist)
         self._reach_centre, self._reach = self.chain.reach_bound()
         self._rev = self.chain.revolute.tolist()
         self._lo = self.chain.lower.tolist()
@@ -81,6 +86,7 @@ class Arm:
         self._kparams_for: IKOptions | None = None
         self._kparams: tuple = ()
         self._wp_packed: np.ndarray | None = None
+        self._packed_forms: dict[str, tuple] = {}
         self._shape_q = (self.dof,)
 
     # ------------------------------------------------------------------ description
@@ -277,10 +283,19 @@ class Arm:
         """Which closed form this arm's geometry admits (None: numerical IK only)."""
         if self.planar2r is not None:
             return "planar two-link (points)"
+        if self.spherical_wrist is not None and self.waist_two_link is not None:
+            return ("spherical wrist on a waist + two-link arm (poses: the wrist centre, then the wrist, in closed "
+                    "form; points with joints 4… held)")
         if self.spherical_wrist is not None:
             return "spherical wrist (poses: wrist centre by LM on three joints, then the wrist in closed form)"
         if self.waist_planar is not None:
             return "waist + planar three-link (poses; points with the free pitch nearest the seed's)"
+        if self.parallel_axes is not None:
+            pa = self.parallel_axes
+            what = "points and poses" if pa.handles_pose() else "points"
+            return f"parallel axes, {pa.m} links in the plane ({what}; joints that move nothing held)"
+        if self.waist_two_link is not None:
+            return "waist + two-link (points, with joints 4… held)"
         return None
 
     def _nearest_first(self, qs: list[np.ndarray], q_near: np.ndarray, tol: float = 1e-4
@@ -331,6 +346,15 @@ class Arm:
             # a point: one joint to spare, so the closed form picks the pitch (--all searches numerically)
             wp = self.waist_planar
             cf, final, pick_one = wp.solve_position(tgt.position_m, float(wp.pitch_of(q_seed))), False, True
+        elif (pa := self.parallel_axes) is not None and (pa.handles_pose() if tgt.rotation is not None
+                                                          else not all_solutions):
+            kc = compiled.closed_forms() if compiled.for_solve() is not None else None
+            if kc is not None:
+                return _fast().parallel_axes(self, tgt, q_seed, opts)
+            cands = pa.solve(tgt.position_m, tgt.rotation, q_seed)
+            cf, final, pick_one = ClosedForm(tuple(cands)), False, tgt.position_only
+        elif self.waist_two_link is not None and tgt.position_only and not all_solutions:
+            return two_link.solve_point(self, tgt, q_seed, opts, _fast if compiled.for_solve() is not None else None)
         else:
             return None
         sols = []
@@ -360,6 +384,11 @@ class Arm:
         sw = self.spherical_wrist
         assert sw is not None and tgt.rotation is not None
         kc = compiled.closed_forms() if compiled.for_solve() is not None else None
+        if self.waist_two_link is not None:
+            closed = (_fast().wrist_closed(self, tgt, q_seed, opts) if kc is not None
+                      else two_link.solve_wrist(self, tgt, q_seed, opts))
+            if closed is not None:
+                return closed
         restarts = self.chain.restart_seeds(opts.seed, opts.max_searches - 1)
         n_seeds = min(WRIST_SEEDS, 1 + len(restarts))
         if kc is not None:
@@ -375,17 +404,24 @@ class Arm:
             if not ok:
                 continue
             cands = [np.array(q[:3] + w) for w in sw.wrist(self.chain, q[:3], R_t)]
-            sols, errs = [], []
-            for cand in self._nearest_first(cands, q_seed):
-                pos_q, ang_q = self._errors(cand, tgt)
-                if pos_q < opts.tol_m and ang_q is not None and ang_q < opts.tol_rad:
-                    sols.append(cand)
-                    errs.append((pos_q, ang_q))
+            sols, errs = self._passing(cands, tgt, q_seed, opts)
             if sols:
                 return IKResult(q=sols[0], success=True, position_error=errs[0][0], orientation_error=errs[0][1],
                                 iterations=iterations, reason="closed-form wrist on the solved wrist centre",
                                 searches=k + 1, method="spherical wrist", solutions=tuple(sols))
         return None
+
+    def _passing(self, cands: list[np.ndarray], tgt: Target, q_seed: np.ndarray, opts: IKOptions
+                 ) -> tuple[list[np.ndarray], list[tuple[float, float]]]:
+        """The pose candidates that fit the limits and pass FK, nearest ``q_seed`` first, with their (position m,
+        angle rad) errors."""
+        sols, errs = [], []
+        for cand in self._nearest_first(cands, q_seed):
+            pos_q, ang_q = self._errors(cand, tgt)
+            if pos_q < opts.tol_m and ang_q is not None and ang_q < opts.tol_rad:
+                sols.append(cand)
+                errs.append((pos_q, ang_q))
+        return sols, errs
 
     def ik_batch(self, targets: np.ndarray, q0: np.ndarray | list[float] | None = None, *,
                  options: IKOptions | None = None, **overrides: object) -> BatchIKResult:
@@ -431,6 +467,9 @@ class Arm:
                 assert r is not None
                 Q[i], success[i], pos[i] = r.q, r.success, r.position_error
             todo = todo[:0]
+        elif opts.closed_form and todo.size and two_link.form(self, R_t is not None) is not None:
+            todo = (_fast().batch_two_link(self, P_t, R_t, Q0, todo, opts, Q, success, pos, ang) if kc is not None
+                    else two_link.batch_rows(self, P_t, R_t, Q0, todo, opts, Q, success, pos, ang))
         if kc is not None and self.spherical_wrist is not None and R_t is not None and opts.closed_form:
             todo = _fast().batch_spherical_wrist(self, kc, P_t, R_t, Q0, todo, opts, Q, success, pos, ang, iters,
                                                  searches)

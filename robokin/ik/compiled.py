@@ -138,10 +138,11 @@ def warm() -> float:
     set_mode("1")
     try:
         half_pi = 1.5707963267948966
-        arms = {  # a spherical-wrist 6R (Puma-like) and a waist + planar 4R: every kernel entry between them
+        arms = {  # a spherical-wrist 6R (Puma-like), a waist + planar 4R and a planar 3R: every kernel entry
             "6R": [(0.0, half_pi, 0.3), (0.4, 0.0, 0.0), (0.0, half_pi, 0.0), (0.0, -half_pi, 0.4),
                    (0.0, half_pi, 0.0), (0.0, 0.0, 0.1)],
             "4R": [(0.0, -half_pi, 0.08), (0.13, 0.0, 0.0), (0.12, 0.0, 0.0), (0.13, 0.0, 0.0)],
+            "3R": [(0.15, 0.0, 0.0), (0.2, 0.0, 0.0), (0.1, 0.0, 0.0)],
         }
         for name, rows in arms.items():
             joints = tuple(JointSpec(name=f"j{i}", type=JointType.REVOLUTE, a_m=a, alpha_rad=al, d_m=d,

@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from robokin.ik import _jit_parallel as kp
+from robokin.ik import two_link
 from robokin.ik.numeric import NEAR, WRIST_SEEDS
 from robokin.ik.result import IKOptions, IKResult, Target
 
@@ -133,6 +135,108 @@ def waist_planar(arm: Arm, kc: ModuleType, tgt: Target, q_seed: np.ndarray, opts
                     solutions=tuple(sols[i].copy() for i in range(got)))
 
 
+def _forms(arm: Arm) -> tuple:
+    """The arm's two-link closed forms packed for :mod:`robokin.ik._jit_parallel` (kept on the arm):
+    (F, I, W, W0, w_tool), with empty arrays where a form does not apply."""
+    packed = arm._packed_forms.get("two_link")
+    if packed is None:
+        none_f, none_i = np.zeros(0), np.zeros(3, dtype=np.int64)
+        F, ints = arm.parallel_axes.packed() if arm.parallel_axes is not None else (none_f, none_i)
+        W = arm.waist_two_link.packed() if arm.waist_two_link is not None else none_f
+        W0 = arm._wrist_centre0 if arm._wrist_centre0 is not None else np.zeros(3)
+        w_tool = np.array(arm.spherical_wrist.w_tool) if arm.spherical_wrist is not None else np.zeros(3)
+        packed = arm._packed_forms["two_link"] = (F, ints, W, np.ascontiguousarray(W0, dtype=float), w_tool)
+    return packed
+
+
+def _closed_result(arm: Arm, sols: np.ndarray, errs: np.ndarray, got: int, pose: bool, method: str,
+                   reason: str) -> IKResult:
+    return IKResult(q=sols[0].copy(), success=True, position_error=float(errs[0, 0]),
+                    orientation_error=float(errs[0, 1]) if pose else None, iterations=0, reason=reason, searches=0,
+                    method=method, solutions=tuple(sols[i].copy() for i in range(got)))
+
+
+def parallel_axes(arm: Arm, tgt: Target, q_seed: np.ndarray, opts: IKOptions) -> IKResult | None:
+    """The :class:`ParallelAxes` closed form on the compiled kernel (the same candidates, pick and order as
+    :meth:`Arm._ik_closed_form`); None to go on numerically."""
+    F, ints = _forms(arm)[:2]
+    pose = tgt.rotation is not None
+    L, modified, B, Tt = arm.chain.packed
+    sols, errs = np.empty((8, arm.dof)), np.empty((8, 2))
+    got = kp.parallel_pick(F, ints, L, modified, B, Tt, arm.chain.lower, arm.chain.upper, tgt.position_m,
+                           tgt.rotation if pose else _EYE3, pose, q_seed, float(opts.tol_m), float(opts.tol_rad), sols,
+                           errs, kp.scratch(arm.dof))
+    if not got:
+        return None
+    return _closed_result(arm, sols, errs, got, pose, "analytic", f"closed form ({arm.closed_form_name()})")
+
+
+def waist_two_link(arm: Arm, tgt: Target, q_seed: np.ndarray, opts: IKOptions,
+                   restarts: np.ndarray, n_held: int) -> IKResult | None:
+    """:func:`robokin.ik.two_link.solve_point` on the compiled kernel; None to go on numerically."""
+    W = _forms(arm)[2]
+    L, modified, B, Tt = arm.chain.packed
+    sols, errs = np.empty((1, arm.dof)), np.empty((1, 2))
+    got = kp.waist_two_link_point(W, L, modified, B, Tt, arm.chain.lower, arm.chain.upper, tgt.position_m, q_seed,
+                                  restarts, n_held, float(opts.tol_m), sols, errs, kp.scratch(arm.dof))
+    if not got:
+        return None
+    return _closed_result(arm, sols, errs, got, False, "analytic", f"closed form ({arm.closed_form_name()})")
+
+
+def wrist_closed(arm: Arm, tgt: Target, q_seed: np.ndarray, opts: IKOptions) -> IKResult | None:
+    """:func:`robokin.ik.two_link.solve_wrist` on the compiled kernel; None to go on with the wrist centre by LM."""
+    _, _, W, W0, w_tool = _forms(arm)
+    L, modified, B, Tt = arm.chain.packed
+    sols, errs = np.empty((8, arm.dof)), np.empty((8, 2))
+    got = kp.wrist_closed(W, W0, w_tool, L, modified, B, Tt, arm.chain.lower, arm.chain.upper, tgt.position_m,
+                          tgt.rotation, q_seed, float(opts.tol_m), float(opts.tol_rad), sols, errs,
+                          kp.scratch(arm.dof))
+    if not got:
+        return None
+    return _closed_result(arm, sols, errs, got, True, "spherical wrist", two_link.WRIST_CLOSED_REASON)
+
+
+_FORM_CODES = {"parallel": 0, "point": 1, "wrist": 2}
+
+
+def batch_two_link(arm: Arm, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray,
+                   todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray, pos: np.ndarray,
+                   ang: np.ndarray | None) -> np.ndarray:
+    """:func:`robokin.ik.two_link.batch_rows` on the compiled kernel, row by row as :meth:`Arm.ik` solves each. Returns
+    the rows left for the numerical search."""
+    pose = R_t is not None
+    form = two_link.form(arm, pose)
+    assert form is not None
+    F, ints, W, W0, w_tool = _forms(arm)
+    L, modified, B, Tt = arm.chain.packed
+    restarts = arm.chain.restart_seeds(opts.seed, opts.max_searches - 1)
+    n_held = min(WRIST_SEEDS, 1 + len(restarts))
+    nq = len(todo)
+    q_o, ok_o, err_o = np.empty((nq, arm.dof)), np.zeros(nq, dtype=np.bool_), np.empty((nq, 2))
+    R = np.ascontiguousarray(R_t[todo]) if pose else _EYE3[None]
+    P, S = np.ascontiguousarray(P_t[todo]), np.ascontiguousarray(Q0[todo])
+    code = _FORM_CODES[form]
+
+    def run(sl: slice) -> None:
+        kp.two_link_many(code, F, ints, W, W0, w_tool, L, modified, B, Tt, arm.chain.lower, arm.chain.upper, P[sl],
+                         R[sl] if pose else R, pose, S[sl], restarts, n_held, float(opts.tol_m), float(opts.tol_rad),
+                         q_o[sl], ok_o[sl], err_o[sl])
+
+    run_blocks(nq, opts.threads, math.inf, run, CLOSED_BLOCK)
+    return _store_hits(todo, q_o, ok_o, err_o, Q, success, pos, ang)
+
+
+def _store_hits(todo: np.ndarray, q_o: np.ndarray, ok_o: np.ndarray, err_o: np.ndarray, Q: np.ndarray,
+                success: np.ndarray, pos: np.ndarray, ang: np.ndarray | None) -> np.ndarray:
+    """Copy a closed form's solved rows (``ok_o``) of ``todo`` into the batch's arrays; returns the rest."""
+    hit = todo[ok_o]
+    Q[hit], success[hit], pos[hit] = q_o[ok_o], True, err_o[ok_o, 0]
+    if ang is not None:
+        ang[hit] = err_o[ok_o, 1]
+    return todo[~ok_o]
+
+
 def batch(arm: Arm, kernel: ModuleType, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray,
                        todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray, pos: np.ndarray,
                        ang: np.ndarray | None, iters: np.ndarray, searches: np.ndarray) -> None:
@@ -215,26 +319,28 @@ def batch_waist_planar(arm: Arm, kc: ModuleType, P_t: np.ndarray, R_t: np.ndarra
                              R[sl] if R_t is not None else R, R_t is not None, S[sl], wp.s3, wp.s4,
                              float(opts.tol_m), float(opts.tol_rad), q_o[sl], ok_o[sl], err_o[sl])
 
-    run_blocks(nq, opts.threads, math.inf, run)
-    hit = todo[ok_o]
-    Q[hit], success[hit], pos[hit] = q_o[ok_o], True, err_o[ok_o, 0]
-    if ang is not None:
-        ang[hit] = err_o[ok_o, 1]
-    return todo[~ok_o]
+    run_blocks(nq, opts.threads, math.inf, run, CLOSED_BLOCK)
+    return _store_hits(todo, q_o, ok_o, err_o, Q, success, pos, ang)
 
 
-def run_blocks(rows: int, threads: int, deadline: float, run: Callable[[slice], None]) -> None:
-    """``run`` over blocks of :data:`BATCH_BLOCK` rows, on ``threads`` worker threads (0: one per core; the
+CLOSED_BLOCK = 512
+"""Rows of a closed-form batch per kernel call: a row costs 1–5 µs, so smaller blocks would spend more on
+handing them to threads than they save."""
+
+
+def run_blocks(rows: int, threads: int, deadline: float, run: Callable[[slice], None], block: int = BATCH_BLOCK
+               ) -> None:
+    """``run`` over blocks of ``block`` rows, on ``threads`` worker threads (0: one per core; the
     compiled kernels release the GIL, and each block writes only its own rows), none started after
     ``deadline`` (``time.perf_counter()``)."""
-    starts = range(0, rows, BATCH_BLOCK)
+    starts = range(0, rows, block)
     n_threads = min(threads or os.cpu_count() or 1, len(starts))
 
     def work(mine: range) -> None:
         for b in mine:
             if time.perf_counter() > deadline:
                 return
-            run(slice(b, b + BATCH_BLOCK))
+            run(slice(b, b + block))
 
     if n_threads <= 1:
         work(starts)

@@ -1,0 +1,107 @@
+"""How :class:`robokin.arm.Arm` uses the two-link closed forms of :mod:`robokin.ik.parallel` on the pure-Python
+path (the compiled one is :mod:`robokin.ik.fast`, with the same candidates, picks and order): which form
+serves a target, a point with joints 4… held, a spherical wrist's pose with its centre in closed form, and
+an ``ik_batch``'s rows one by one."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from types import ModuleType
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from robokin.chain import Chain
+from robokin.ik.analytic import SphericalWrist
+from robokin.ik.numeric import WRIST_SEEDS
+from robokin.ik.result import IKOptions, IKResult, Target
+
+if TYPE_CHECKING:
+    from robokin.arm import Arm
+
+WRIST_CLOSED_REASON = "closed form (the wrist centre by waist + two links, then the wrist)"
+
+
+def form(arm: Arm, pose: bool) -> str | None:
+    """Which two-link closed form serves a point or a pose on ``arm``: ``parallel`` (:class:`ParallelAxes`),
+    ``wrist`` (a spherical wrist on a :class:`WaistTwoLink`), ``point`` (:class:`WaistTwoLink`, joints 4… held)
+    or None."""
+    if arm.parallel_axes is not None and (not pose or arm.parallel_axes.handles_pose()):
+        return "parallel"
+    if arm.waist_two_link is not None and arm.spherical_wrist is not None and pose:
+        return "wrist"
+    if arm.waist_two_link is not None and not pose:
+        return "point"
+    return None
+
+
+def wrist_centre_at_zero(chain: Chain, sw: SphericalWrist | None) -> np.ndarray | None:
+    """Where the spherical wrist's centre is (world, m) with every joint at zero (None: no such wrist)."""
+    if sw is None:
+        return None
+    st = chain.scalar_state([0.0] * chain.n)
+    return np.array([o + sw.t_m * z for o, z in zip(st.origins[3], st.axes[3])])
+
+
+def solve_wrist(arm: Arm, tgt: Target, q_seed: np.ndarray, opts: IKOptions) -> IKResult | None:
+    """A pose on a spherical wrist whose first three joints are a :class:`WaistTwoLink`: the wrist centre's
+    branches (up to four), each with the wrist's (up to two); those that fit the limits and pass FK, nearest
+    the seed first. None: go on with the wrist centre by LM."""
+    sw, wtl, W0 = arm.spherical_wrist, arm.waist_two_link, arm._wrist_centre0
+    assert sw is not None and wtl is not None and tgt.rotation is not None and W0 is not None
+    R_t = tgt.rotation
+    W_t = tgt.position_m + R_t @ np.array(sw.w_tool)
+    cands = [np.array([*q123, *w]) for q123 in wtl.solve(W_t, W0) for w in sw.wrist(arm.chain, list(q123), R_t)]
+    sols, errs = arm._passing(cands, tgt, q_seed, opts)
+    if not sols:
+        return None
+    return IKResult(q=sols[0], success=True, position_error=errs[0][0], orientation_error=errs[0][1],
+                    iterations=0, reason=WRIST_CLOSED_REASON, searches=0, method="spherical wrist",
+                    solutions=tuple(sols))
+
+
+def solve_point(arm: Arm, tgt: Target, q_seed: np.ndarray, opts: IKOptions,
+                fast: Callable[[], ModuleType] | None = None) -> IKResult | None:
+    """A point by :class:`WaistTwoLink` with joints 4… held at the seed's values, then (if no branch fits) at
+    the first restarts' (up to :data:`WRIST_SEEDS` in all); the branch nearest the seed that fits the limits
+    and passes FK. ``fast`` gives :mod:`robokin.ik.fast` when the compiled kernel is in use. None: go on
+    numerically."""
+    wtl = arm.waist_two_link
+    assert wtl is not None
+    restarts = arm.chain.restart_seeds(opts.seed, opts.max_searches - 1)
+    n_held = min(WRIST_SEEDS, 1 + len(restarts))
+    if fast is not None:
+        return fast().waist_two_link(arm, tgt, q_seed, opts, restarts, n_held)
+    for k in range(n_held):
+        held = q_seed if k == 0 else restarts[k - 1]
+        for q in arm._nearest_first(wtl.solve_position(arm.chain, tgt.position_m, held), q_seed):
+            pos_q, _ = arm._errors(q, tgt)
+            if pos_q < opts.tol_m:
+                return IKResult(q=q, success=True, position_error=pos_q, orientation_error=None, iterations=0,
+                                reason=f"closed form ({arm.closed_form_name()})", searches=0, method="analytic",
+                                solutions=(q,))
+    return None
+
+
+def batch_rows(arm: Arm, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray, todo: np.ndarray,
+               opts: IKOptions, Q: np.ndarray, success: np.ndarray, pos: np.ndarray, ang: np.ndarray | None
+               ) -> np.ndarray:
+    """:func:`form`'s closed form for the rows ``todo`` of an ``ik_batch``, row by row as :meth:`Arm.ik` solves
+    each (plain Python), into the batch's arrays. Returns the rows left for the numerical search."""
+    which = form(arm, R_t is not None)
+    left = []
+    for i in todo:
+        tgt = Target(P_t[i], None if R_t is None else R_t[i])
+        if which == "wrist":
+            r = solve_wrist(arm, tgt, Q0[i], opts)
+        elif which == "point":
+            r = solve_point(arm, tgt, Q0[i], opts)
+        else:
+            r = arm._ik_closed_form(tgt, Q0[i], opts)
+        if r is None or not r.success:
+            left.append(i)
+            continue
+        Q[i], success[i], pos[i] = r.q, True, r.position_error
+        if ang is not None:
+            ang[i] = r.orientation_error
+    return np.array(left, dtype=todo.dtype)
