@@ -326,26 +326,39 @@ def batch_waist_planar(arm: Arm, kc: ModuleType, P_t: np.ndarray, R_t: np.ndarra
 CLOSED_BLOCK = 512
 """Rows of a closed-form batch per kernel call: a row costs 1–5 µs, so smaller blocks would spend more on
 handing them to threads than they save."""
+_POOL: list = []  # [(workers, ThreadPoolExecutor)] once a batch has used threads
+
+
+def _pool(workers: int):
+    """A thread pool kept for the process (starting threads costs ~0.1 ms a batch), grown on demand."""
+    if not _POOL or _POOL[0][0] < workers:
+        from concurrent.futures import ThreadPoolExecutor  # here: importing it costs CLI start-up (logging, queue)
+
+        if _POOL:
+            _POOL.pop()[1].shutdown(wait=False)
+        _POOL.append((workers, ThreadPoolExecutor(workers, thread_name_prefix="robokin-ik")))
+    return _POOL[0][1]
 
 
 def run_blocks(rows: int, threads: int, deadline: float, run: Callable[[slice], None], block: int = BATCH_BLOCK
                ) -> None:
-    """``run`` over blocks of ``block`` rows, on ``threads`` worker threads (0: one per core; the
-    compiled kernels release the GIL, and each block writes only its own rows), none started after
-    ``deadline`` (``time.perf_counter()``)."""
+    """``run`` over blocks of ``block`` rows on ``threads`` threads (0: one per core), the calling thread one
+    of them (the compiled kernels release the GIL, and each block writes only its own rows); each thread
+    takes the next block not yet taken, and none is started after ``deadline`` (``time.perf_counter()``)."""
     starts = range(0, rows, block)
     n_threads = min(threads or os.cpu_count() or 1, len(starts))
+    taken = iter(starts)  # next() on a range iterator is atomic under the GIL
 
-    def work(mine: range) -> None:
-        for b in mine:
+    def work() -> None:
+        for b in taken:
             if time.perf_counter() > deadline:
                 return
             run(slice(b, b + block))
 
     if n_threads <= 1:
-        work(starts)
+        work()
         return
-    from concurrent.futures import ThreadPoolExecutor  # here: importing it costs CLI start-up (logging, queue)
-
-    with ThreadPoolExecutor(n_threads) as pool:
-        list(pool.map(work, [starts[i::n_threads] for i in range(n_threads)]))
+    helpers = [_pool(n_threads - 1).submit(work) for _ in range(n_threads - 1)]
+    work()
+    for h in helpers:
+        h.result()
