@@ -66,11 +66,29 @@ def test_property_position_round_trip(spec: ArmSpec, seed: int):
     check_reaches(arm, arm.ik(T[:3, 3]), T, pose=False)
 
 
-@settings(max_examples=40, deadline=None, derandomize=True)
-@given(spec=random_arms().filter(lambda s: s.dof >= 6), seed=st.integers(0, 2**32 - 1))
-def test_property_pose_round_trip(spec: ArmSpec, seed: int):
-    arm = robokin.Arm(spec)
-    T = arm.fk(random_q(arm, np.random.default_rng(seed)))
+def sample_arm(rng: np.random.Generator, min_dof: int = 3) -> ArmSpec:
+    """:func:`random_arms`' distribution drawn from a seeded numpy generator (``min_dof``–7 joints): the same
+    arms on every run, whatever else is loaded (Hypothesis's derandomised examples draw on literals found in
+    the loaded modules, so they move when unrelated code changes)."""
+    joints = []
+    for i in range(int(rng.integers(min_dof, 8))):
+        prismatic = i > 0 and rng.random() < 0.25
+        alpha = [0.0, math.pi / 2, -math.pi / 2, rng.uniform(-math.pi, math.pi)][int(rng.integers(4))]
+        joints.append(JointSpec(
+            name=f"j{i}", type=JointType.PRISMATIC if prismatic else JointType.REVOLUTE, a_m=rng.uniform(-0.4, 0.4),
+            alpha_rad=alpha, d_m=rng.uniform(-0.4, 0.4), theta_rad=rng.uniform(-1, 1),
+            limits=(0.0, 0.3) if prismatic else (-math.radians(170), math.radians(170))))
+    conv = Convention.STANDARD if rng.random() < 0.5 else Convention.MODIFIED
+    return ArmSpec(name="arm", convention=conv, joints=tuple(joints))
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_property_pose_round_trip(seed: int):
+    """Random 6–7-joint arms (seeded: 40 fixed arms and targets) reach a pose FK gave, within the default
+    search budget."""
+    rng = np.random.default_rng(seed)
+    arm = robokin.Arm(sample_arm(rng, min_dof=6))
+    T = arm.fk(random_q(arm, rng))
     res = arm.ik(T, timeout_s=5.0)
     check_reaches(arm, res, T, pose=True)
 
