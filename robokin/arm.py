@@ -350,7 +350,7 @@ class Arm:
                                                           else not all_solutions):
             kc = compiled.closed_forms() if compiled.for_solve() is not None else None
             if kc is not None:
-                return _fast().parallel_axes(self, tgt, q_seed, opts)
+                return _fast().two_link_solve(self, "parallel", tgt, q_seed, opts)
             cands = pa.solve(tgt.position_m, tgt.rotation, q_seed)
             cf, final, pick_one = ClosedForm(tuple(cands)), False, tgt.position_only
         elif self.waist_two_link is not None and tgt.position_only and not all_solutions:
@@ -385,7 +385,7 @@ class Arm:
         assert sw is not None and tgt.rotation is not None
         kc = compiled.closed_forms() if compiled.for_solve() is not None else None
         if self.waist_two_link is not None:
-            closed = (_fast().wrist_closed(self, tgt, q_seed, opts) if kc is not None
+            closed = (_fast().two_link_solve(self, "wrist", tgt, q_seed, opts) if kc is not None
                       else two_link.solve_wrist(self, tgt, q_seed, opts))
             if closed is not None:
                 return closed

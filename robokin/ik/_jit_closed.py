@@ -256,16 +256,28 @@ def _rot(w, theta, v, out):
 def wrist_branches(L, modified, B, Tt, q, R_t, out, k):
     """:meth:`SphericalWrist.wrist` for the first three joints of ``q``: each branch appended to ``out``
     (rows from k, all six joints); returns the new row count."""
-    n = L.shape[0]
-    ws = workspace(n)
+    return wrist_branches_into(L, modified, B, Tt, q, R_t, out, k, wrist_scratch(L.shape[0]))
+
+
+@njit(cache=True, nogil=True)
+def wrist_scratch(n):
+    """Scratch arrays for :func:`wrist_branches_into`: an FK workspace, joints (n,), twelve 3-vectors."""
+    return workspace(n), np.empty(n), np.empty((12, 3))
+
+
+@njit(cache=True, nogil=True)
+def wrist_branches_into(L, modified, B, Tt, q, R_t, out, k, scratch):
+    """:func:`wrist_branches` with caller-owned scratch arrays (from :func:`wrist_scratch`)."""
+    ws, qz, V = scratch
     T, axes, origins = ws[0], ws[1], ws[2]
-    qz = np.empty(n)
     qz[:3] = q[:3]
     qz[3:] = 0.0
     state(L, modified, B, Tt, qz, axes, origins, T)
-    w4, w5, w6 = axes[3].copy(), axes[4].copy(), axes[5].copy()
-    G = np.empty((3, 3))  # R_t · R0ᵀ
-    for i in range(3):
+    w4, w5, w6, G, e, p2, Gw6, Gp2, tmp, q2 = V[0], V[1], V[2], V[3:6], V[6], V[7], V[8], V[9], V[10], V[11]
+    w4[:] = axes[3]
+    w5[:] = axes[4]
+    w6[:] = axes[5]
+    for i in range(3):  # G = R_t · R0ᵀ
         for j in range(3):
             G[i, j] = R_t[i, 0] * T[j, 0] + R_t[i, 1] * T[j, 1] + R_t[i, 2] * T[j, 2]
     kk = 0
@@ -273,13 +285,11 @@ def wrist_branches(L, modified, B, Tt, q, R_t, out, k):
         kk = 1
     if abs(w6[2]) < abs(w6[kk]):
         kk = 2
-    e = np.zeros(3)
+    e[:] = 0.0
     e[kk] = 1.0
-    p2 = np.array([w6[1] * e[2] - w6[2] * e[1], w6[2] * e[0] - w6[0] * e[2], w6[0] * e[1] - w6[1] * e[0]])
+    p2[0], p2[1], p2[2] = w6[1] * e[2] - w6[2] * e[1], w6[2] * e[0] - w6[0] * e[2], w6[0] * e[1] - w6[1] * e[0]
     nrm = math.sqrt(p2[0] ** 2 + p2[1] ** 2 + p2[2] ** 2)
     p2 /= nrm
-    Gw6 = np.empty(3)
-    Gp2 = np.empty(3)
     for i in range(3):
         Gw6[i] = G[i, 0] * w6[0] + G[i, 1] * w6[1] + G[i, 2] * w6[2]
         Gp2[i] = G[i, 0] * p2[0] + G[i, 1] * p2[1] + G[i, 2] * p2[2]
@@ -296,8 +306,6 @@ def wrist_branches(L, modified, B, Tt, q, R_t, out, k):
     if g2 < -1e-12:
         return k
     g = math.sqrt(max(g2, 0.0))
-    tmp = np.empty(3)
-    q2 = np.empty(3)
     for br in range(2 if g > 1e-12 else 1):
         sign = 1.0 if br == 0 else -1.0
         c0, c1, c2 = a * w4[0] + b * w5[0] + sign * g * x0, a * w4[1] + b * w5[1] + sign * g * x1, \

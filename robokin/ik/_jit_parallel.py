@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from robokin.ik._jit import state
-from robokin.ik._jit_closed import _wrap, pick_into, pick_scratch, wrist_branches
+from robokin.ik._jit_closed import _wrap, pick_into, pick_scratch, wrist_branches_into, wrist_scratch
 
 
 @njit(cache=True, nogil=True)
@@ -176,8 +176,10 @@ def waist_two_link_candidates(W, P0, p_t, out):
 @njit(cache=True, nogil=True)
 def scratch(n):
     """Scratch arrays for the functions below (one set per thread): candidates (8, n), the arm's branches
-    (4, n), joints held (n,), a point (3,), ψ choices (4,), and :func:`pick_into`'s."""
-    return (np.empty((8, n)), np.empty((4, n)), np.zeros(n), np.empty(3), np.empty(4), pick_scratch(8, n))
+    (4, n), joints held (n,), a point (3,), ψ choices (4,), :func:`pick_into`'s and
+    :func:`wrist_branches_into`'s."""
+    return (np.empty((8, n)), np.empty((4, n)), np.zeros(n), np.empty(3), np.empty(4), pick_scratch(8, n),
+            wrist_scratch(n))
 
 
 @njit(cache=True, nogil=True)
@@ -225,11 +227,27 @@ def wrist_closed(W, W0, w_tool, L, modified, B, Tt, lower, upper, p_t, R_t, q_se
     count = waist_two_link_candidates(W, W0, Wt, arm)
     k = 0
     for c in range(count):
-        k = wrist_branches(L, modified, B, Tt, arm[c], R_t, cands, k)
+        k = wrist_branches_into(L, modified, B, Tt, arm[c], R_t, cands, k, sc[6])
     if k == 0:
         return 0
     return pick_into(cands, k, L, modified, B, Tt, lower, upper, p_t, R_t, True, q_seed, tol_m, tol_rad, False, sols,
                      errs, sc[5])
+
+
+@njit(cache=True, nogil=True)
+def solve_one(form, F, J, W, W0, w_tool, L, modified, B, Tt, lower, upper, p_t, R_t, pose, q_seed, restarts,
+              n_held, tol_m, tol_rad, sols, errs):
+    """One target by ``form`` (as in :func:`two_link_many`), the valid candidates into ``sols`` / ``errs``
+    (≥ 8 rows); returns how many. Its scratch arrays stay inside (handing them to Python costs microseconds)."""
+    sc = scratch(L.shape[0])
+    if form == 0:
+        return parallel_pick(F, J, L, modified, B, Tt, lower, upper, p_t, R_t, pose, q_seed, tol_m, tol_rad, sols,
+                             errs, sc)
+    if form == 1:
+        return waist_two_link_point(W, L, modified, B, Tt, lower, upper, p_t, q_seed, restarts, n_held, tol_m, sols,
+                                    errs, sc)
+    return wrist_closed(W, W0, w_tool, L, modified, B, Tt, lower, upper, p_t, R_t, q_seed, tol_m, tol_rad, sols,
+                        errs, sc)
 
 
 @njit(cache=True, nogil=True)

@@ -135,9 +135,12 @@ def waist_planar(arm: Arm, kc: ModuleType, tgt: Target, q_seed: np.ndarray, opts
                     solutions=tuple(sols[i].copy() for i in range(got)))
 
 
+_FORM_CODES = {"parallel": 0, "point": 1, "wrist": 2}
+
+
 def _forms(arm: Arm) -> tuple:
     """The arm's two-link closed forms packed for :mod:`robokin.ik._jit_parallel` (kept on the arm):
-    (F, I, W, W0, w_tool), with empty arrays where a form does not apply."""
+    (F, J, W, W0, w_tool), with empty arrays where a form does not apply."""
     packed = arm._packed_forms.get("two_link")
     if packed is None:
         none_f, none_i = np.zeros(0), np.zeros(3, dtype=np.int64)
@@ -146,58 +149,32 @@ def _forms(arm: Arm) -> tuple:
         W0 = arm._wrist_centre0 if arm._wrist_centre0 is not None else np.zeros(3)
         w_tool = np.array(arm.spherical_wrist.w_tool) if arm.spherical_wrist is not None else np.zeros(3)
         packed = arm._packed_forms["two_link"] = (F, ints, W, np.ascontiguousarray(W0, dtype=float), w_tool)
+        arm._packed_forms["reason"] = f"closed form ({arm.closed_form_name()})"
     return packed
 
 
-def _closed_result(arm: Arm, sols: np.ndarray, errs: np.ndarray, got: int, pose: bool, method: str,
-                   reason: str) -> IKResult:
-    return IKResult(q=sols[0].copy(), success=True, position_error=float(errs[0, 0]),
-                    orientation_error=float(errs[0, 1]) if pose else None, iterations=0, reason=reason, searches=0,
-                    method=method, solutions=tuple(sols[i].copy() for i in range(got)))
-
-
-def parallel_axes(arm: Arm, tgt: Target, q_seed: np.ndarray, opts: IKOptions) -> IKResult | None:
-    """The :class:`ParallelAxes` closed form on the compiled kernel (the same candidates, pick and order as
-    :meth:`Arm._ik_closed_form`); None to go on numerically."""
-    F, ints = _forms(arm)[:2]
+def two_link_solve(arm: Arm, form: str, tgt: Target, q_seed: np.ndarray, opts: IKOptions,
+                   restarts: np.ndarray | None = None, n_held: int = 0) -> IKResult | None:
+    """A two-link closed form (:func:`robokin.ik.two_link.form`) for one target on the compiled kernel, in one
+    call: the same candidates, pick and order as the pure path (:meth:`Arm._ik_closed_form`,
+    :func:`robokin.ik.two_link.solve_point`, :func:`robokin.ik.two_link.solve_wrist`). None to go on
+    numerically."""
+    F, ints, W, W0, w_tool = _forms(arm)
     pose = tgt.rotation is not None
     L, modified, B, Tt = arm.chain.packed
     sols, errs = np.empty((8, arm.dof)), np.empty((8, 2))
-    got = kp.parallel_pick(F, ints, L, modified, B, Tt, arm.chain.lower, arm.chain.upper, tgt.position_m,
-                           tgt.rotation if pose else _EYE3, pose, q_seed, float(opts.tol_m), float(opts.tol_rad), sols,
-                           errs, kp.scratch(arm.dof))
+    got = kp.solve_one(_FORM_CODES[form], F, ints, W, W0, w_tool, L, modified, B, Tt, arm.chain.lower,
+                       arm.chain.upper, tgt.position_m, tgt.rotation if pose else _EYE3, pose, q_seed,
+                       _EYE3 if restarts is None else restarts, n_held, float(opts.tol_m), float(opts.tol_rad),
+                       sols, errs)
     if not got:
         return None
-    return _closed_result(arm, sols, errs, got, pose, "analytic", f"closed form ({arm.closed_form_name()})")
-
-
-def waist_two_link(arm: Arm, tgt: Target, q_seed: np.ndarray, opts: IKOptions,
-                   restarts: np.ndarray, n_held: int) -> IKResult | None:
-    """:func:`robokin.ik.two_link.solve_point` on the compiled kernel; None to go on numerically."""
-    W = _forms(arm)[2]
-    L, modified, B, Tt = arm.chain.packed
-    sols, errs = np.empty((1, arm.dof)), np.empty((1, 2))
-    got = kp.waist_two_link_point(W, L, modified, B, Tt, arm.chain.lower, arm.chain.upper, tgt.position_m, q_seed,
-                                  restarts, n_held, float(opts.tol_m), sols, errs, kp.scratch(arm.dof))
-    if not got:
-        return None
-    return _closed_result(arm, sols, errs, got, False, "analytic", f"closed form ({arm.closed_form_name()})")
-
-
-def wrist_closed(arm: Arm, tgt: Target, q_seed: np.ndarray, opts: IKOptions) -> IKResult | None:
-    """:func:`robokin.ik.two_link.solve_wrist` on the compiled kernel; None to go on with the wrist centre by LM."""
-    _, _, W, W0, w_tool = _forms(arm)
-    L, modified, B, Tt = arm.chain.packed
-    sols, errs = np.empty((8, arm.dof)), np.empty((8, 2))
-    got = kp.wrist_closed(W, W0, w_tool, L, modified, B, Tt, arm.chain.lower, arm.chain.upper, tgt.position_m,
-                          tgt.rotation, q_seed, float(opts.tol_m), float(opts.tol_rad), sols, errs,
-                          kp.scratch(arm.dof))
-    if not got:
-        return None
-    return _closed_result(arm, sols, errs, got, True, "spherical wrist", two_link.WRIST_CLOSED_REASON)
-
-
-_FORM_CODES = {"parallel": 0, "point": 1, "wrist": 2}
+    wrist = form == "wrist"
+    return IKResult(q=sols[0].copy(), success=True, position_error=float(errs[0, 0]),
+                    orientation_error=float(errs[0, 1]) if pose else None, iterations=0,
+                    reason=two_link.WRIST_CLOSED_REASON if wrist else arm._packed_forms["reason"], searches=0,
+                    method="spherical wrist" if wrist else "analytic",
+                    solutions=tuple(sols[i].copy() for i in range(got)))
 
 
 def batch_two_link(arm: Arm, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray,

@@ -71,7 +71,7 @@ def solve_point(arm: Arm, tgt: Target, q_seed: np.ndarray, opts: IKOptions,
     restarts = arm.chain.restart_seeds(opts.seed, opts.max_searches - 1)
     n_held = min(WRIST_SEEDS, 1 + len(restarts))
     if fast is not None:
-        return fast().waist_two_link(arm, tgt, q_seed, opts, restarts, n_held)
+        return fast().two_link_solve(arm, "point", tgt, q_seed, opts, restarts, n_held)
     for k in range(n_held):
         held = q_seed if k == 0 else restarts[k - 1]
         for q in arm._nearest_first(wtl.solve_position(arm.chain, tgt.position_m, held), q_seed):
