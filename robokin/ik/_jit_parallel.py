@@ -21,15 +21,15 @@ from robokin.ik._jit_closed import _wrap, pick_into, pick_scratch, wrist_branche
 
 
 @njit(cache=True, nogil=True)
-def _two_link(x, y, l1, l2, phi0, b):
-    """Branch ``b`` (0: γ ≥ 0, 1: γ < 0) of the lecture's two-link solution (as
-    :func:`robokin.ik.analytic._two_link`): (rotation of link 1, elbow angle γ, branches there are: 1 or 2)."""
+def _two_link(x, y, l1, l2, phi0):
+    """The lecture's two-link solution (as :func:`robokin.ik.analytic._two_link`): (rotation of link 1 for
+    γ = +g, for γ = −g, g, how many branches: 1 or 2). The shared terms are computed once."""
     r2 = x * x + y * y
     cos_g = max(-1.0, min(1.0, (r2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)))
     g = math.acos(cos_g)
-    gamma = g if b == 0 else -g
-    t1 = math.atan2(y, x) - phi0 - math.atan2(l2 * math.sin(gamma), l1 + l2 * math.cos(gamma))
-    return t1, gamma, 2 if g > 1e-12 else 1
+    base = math.atan2(y, x) - phi0
+    sg, cg = l2 * math.sin(g), l1 + l2 * math.cos(g)
+    return base - math.atan2(sg, cg), base - math.atan2(-sg, cg), g, 2 if g > 1e-12 else 1
 
 
 @njit(cache=True, nogil=True)
@@ -108,11 +108,9 @@ def parallel_candidates(F, J, p_t, R_t, pose, q_seed, psis, out):
         r = math.hypot(wx, wy)
         if r > l1 + l2 + 1e-9 or r < abs(l1 - l2) - 1e-9:
             continue
-        branches = 2
-        b = 0
-        while b < branches:
-            t1, gamma, branches = _two_link(wx, wy, l1, l2, phi0, b)
-            b += 1
+        t1_up, t1_down, g, branches = _two_link(wx, wy, l1, l2, phi0)
+        for b in range(branches):
+            t1, gamma = (t1_up, g) if b == 0 else (t1_down, -g)
             for j in range(q_seed.shape[0]):
                 out[count, j] = q_seed[j]
             prev = 0.0
@@ -162,11 +160,9 @@ def waist_two_link_candidates(W, P0, p_t, out):
         rr = math.hypot(x, y)
         if rr > l1 + l2 + 1e-9 or rr < abs(l1 - l2) - 1e-9:
             continue
-        branches = 2
-        b = 0
-        while b < branches:
-            t1, gamma, branches = _two_link(x, y, l1, l2, phi0, b)
-            b += 1
+        t1_up, t1_down, g, branches = _two_link(x, y, l1, l2, phi0)
+        for b in range(branches):
+            t1, gamma = (t1_up, g) if b == 0 else (t1_down, -g)
             out[count, 0], out[count, 1] = _wrap(q1), _wrap(t1)
             out[count, 2] = _wrap(s3 * (gamma - beta))
             count += 1

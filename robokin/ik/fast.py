@@ -190,9 +190,7 @@ def batch_two_link(arm: Arm, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.nda
     restarts = arm.chain.restart_seeds(opts.seed, opts.max_searches - 1)
     n_held = min(WRIST_SEEDS, 1 + len(restarts))
     nq = len(todo)
-    q_o, ok_o, err_o = np.empty((nq, arm.dof)), np.zeros(nq, dtype=np.bool_), np.empty((nq, 2))
-    R = np.ascontiguousarray(R_t[todo]) if pose else _EYE3[None]
-    P, S = np.ascontiguousarray(P_t[todo]), np.ascontiguousarray(Q0[todo])
+    P, R, S, q_o, ok_o, err_o = _closed_rows(todo, P_t, R_t, Q0, Q, success)
     code = _FORM_CODES[form]
 
     def run(sl: slice) -> None:
@@ -204,9 +202,30 @@ def batch_two_link(arm: Arm, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.nda
     return _store_hits(todo, q_o, ok_o, err_o, Q, success, pos, ang)
 
 
+def _closed_rows(todo: np.ndarray, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray, Q: np.ndarray,
+                 success: np.ndarray) -> tuple[np.ndarray, ...]:
+    """A closed form's inputs (positions, rotations — one identity for points —, seeds) and outputs (q,
+    success, (position, angle) errors as NaN) for the rows ``todo``; when they are every row, the batch's own
+    ``Q`` and ``success`` arrays, so nothing needs copying back but the errors."""
+    every = len(todo) == len(Q)
+    rows = slice(None) if every else todo
+    P, S = np.ascontiguousarray(P_t[rows]), np.ascontiguousarray(Q0[rows])
+    R = np.ascontiguousarray(R_t[rows]) if R_t is not None else _EYE3[None]
+    err = np.full((len(todo), 2), np.nan)
+    if every:
+        return P, R, S, Q, success, err
+    return P, R, S, np.empty((len(todo), Q.shape[1])), np.zeros(len(todo), dtype=np.bool_), err
+
+
 def _store_hits(todo: np.ndarray, q_o: np.ndarray, ok_o: np.ndarray, err_o: np.ndarray, Q: np.ndarray,
                 success: np.ndarray, pos: np.ndarray, ang: np.ndarray | None) -> np.ndarray:
-    """Copy a closed form's solved rows (``ok_o``) of ``todo`` into the batch's arrays; returns the rest."""
+    """Copy a closed form's solved rows (``ok_o``) of ``todo`` into the batch's arrays (unless
+    :func:`_closed_rows` had them written there); returns the rest."""
+    if q_o is Q:  # every row, written in place: rows that failed kept their seed and NaN errors
+        pos[:] = err_o[:, 0]
+        if ang is not None:
+            ang[:] = err_o[:, 1]
+        return np.flatnonzero(~success)
     hit = todo[ok_o]
     Q[hit], success[hit], pos[hit] = q_o[ok_o], True, err_o[ok_o, 0]
     if ang is not None:
@@ -286,9 +305,7 @@ def batch_waist_planar(arm: Arm, kc: ModuleType, P_t: np.ndarray, R_t: np.ndarra
         arm._wp_packed = arm.waist_planar.packed()
     L, modified, B, Tt = arm.chain.packed
     nq = len(todo)
-    q_o, ok_o, err_o = np.empty((nq, arm.dof)), np.zeros(nq, dtype=np.bool_), np.empty((nq, 2))
-    R = np.ascontiguousarray(R_t[todo]) if R_t is not None else _EYE3[None]
-    P, S = np.ascontiguousarray(P_t[todo]), np.ascontiguousarray(Q0[todo])
+    P, R, S, q_o, ok_o, err_o = _closed_rows(todo, P_t, R_t, Q0, Q, success)
     W, wp = arm._wp_packed, arm.waist_planar
 
     def run(sl: slice) -> None:
