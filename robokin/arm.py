@@ -12,21 +12,25 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, replace
+from functools import cached_property
 from pathlib import Path
 from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from robokin.chain import Chain
 from robokin.config import load_arm_spec
 from robokin.errors import JointValueError, TargetError
-from robokin.ik import compiled, two_link
+from robokin.ik import compiled
 from robokin.ik.analytic import ClosedForm, Planar2R, SphericalWrist, WaistPlanar, fit_to_limits_batch
 from robokin.ik.batch import solve_batch
 from robokin.ik.numeric import WRIST_SEEDS, search, search_compiled, wrist_centre_search
-from robokin.ik.parallel import ParallelAxes, WaistTwoLink
 from robokin.ik.result import IKOptions, IKResult, Solver, Target
 from robokin.spec import ArmSpec
+
+if TYPE_CHECKING:
+    from robokin.ik.parallel import ParallelAxes, WaistTwoLink
 
 _DEFAULT_OPTIONS = IKOptions()
 _F64 = np.dtype(np.float64)
@@ -73,10 +77,6 @@ class Arm:
         self.planar2r = Planar2R.detect(self.chain)
         self.waist_planar = WaistPlanar.detect(self.chain)
         self.spherical_wrist = SphericalWrist.detect(self.chain)
-        self.parallel_axes = ParallelAxes.detect(self.chain) if self.planar2r is None else None
-        self.waist_two_link = (WaistTwoLink.detect(self.chain)
-                               if self.waist_planar is None and self.parallel_axes is None else None)
-        self._wrist_centre0 = two_link.wrist_centre_at_zero(self.chain, self.spherical_wrist)
         self._reach_centre, self._reach = self.chain.reach_bound()
         self._rev = self.chain.revolute.tolist()
         self._lo = self.chain.lower.tolist()
@@ -88,6 +88,27 @@ class Arm:
         self._wp_packed: np.ndarray | None = None
         self._packed_forms: dict[str, tuple] = {}
         self._shape_q = (self.dof,)
+
+    @cached_property
+    def parallel_axes(self) -> ParallelAxes | None:
+        """The :class:`~robokin.ik.parallel.ParallelAxes` closed form when every axis is parallel (found at
+        first use: importing it costs ``import robokin`` a millisecond)."""
+        from robokin.ik.parallel import ParallelAxes
+
+        return ParallelAxes.detect(self.chain) if self.planar2r is None else None
+
+    @cached_property
+    def waist_two_link(self) -> WaistTwoLink | None:
+        """The :class:`~robokin.ik.parallel.WaistTwoLink` closed form for the first three joints (at first use)."""
+        from robokin.ik.parallel import WaistTwoLink
+
+        if self.waist_planar is not None or self.parallel_axes is not None:
+            return None
+        return WaistTwoLink.detect(self.chain)
+
+    @cached_property
+    def _wrist_centre0(self) -> np.ndarray | None:
+        return _two_link().wrist_centre_at_zero(self.chain, self.spherical_wrist)
 
     # ------------------------------------------------------------------ description
     @property
@@ -354,7 +375,7 @@ class Arm:
             cands = pa.solve(tgt.position_m, tgt.rotation, q_seed)
             cf, final, pick_one = ClosedForm(tuple(cands)), False, tgt.position_only
         elif self.waist_two_link is not None and tgt.position_only and not all_solutions:
-            return two_link.solve_point(self, tgt, q_seed, opts, _fast if compiled.for_solve() is not None else None)
+            return _two_link().solve_point(self, tgt, q_seed, opts, _fast if compiled.for_solve() is not None else None)
         else:
             return None
         sols = []
@@ -386,7 +407,7 @@ class Arm:
         kc = compiled.closed_forms() if compiled.for_solve() is not None else None
         if self.waist_two_link is not None:
             closed = (_fast().two_link_solve(self, "wrist", tgt, q_seed, opts) if kc is not None
-                      else two_link.solve_wrist(self, tgt, q_seed, opts))
+                      else _two_link().solve_wrist(self, tgt, q_seed, opts))
             if closed is not None:
                 return closed
         restarts = self.chain.restart_seeds(opts.seed, opts.max_searches - 1)
@@ -467,9 +488,9 @@ class Arm:
                 assert r is not None
                 Q[i], success[i], pos[i] = r.q, r.success, r.position_error
             todo = todo[:0]
-        elif opts.closed_form and todo.size and two_link.form(self, R_t is not None) is not None:
-            todo = (_fast().batch_two_link(self, P_t, R_t, Q0, todo, opts, Q, success, pos, ang) if kc is not None
-                    else two_link.batch_rows(self, P_t, R_t, Q0, todo, opts, Q, success, pos, ang))
+        elif kc is not None and opts.closed_form and todo.size and _two_link().form(self, R_t is not None):
+            # compiled only: in plain Python these forms row by row are slower than the vectorised LM below
+            todo = _fast().batch_two_link(self, P_t, R_t, Q0, todo, opts, Q, success, pos, ang)
         if kc is not None and self.spherical_wrist is not None and R_t is not None and opts.closed_form:
             todo = _fast().batch_spherical_wrist(self, kc, P_t, R_t, Q0, todo, opts, Q, success, pos, ang, iters,
                                                  searches)
@@ -539,6 +560,13 @@ def _fast() -> ModuleType:
 
         _FAST.append(fast)
     return _FAST[0]
+
+
+def _two_link() -> ModuleType:
+    """:mod:`robokin.ik.two_link`, imported at the first IK that may use it (never at ``import robokin``)."""
+    from robokin.ik import two_link
+
+    return two_link
 
 
 def load_arm(path: str | Path) -> Arm:

@@ -91,11 +91,10 @@ def _check(arm: robokin.Arm, targets: np.ndarray, T: np.ndarray, pose: bool) -> 
         if a.iterations == 0:  # a closed form: the same candidates, pick and order
             np.testing.assert_allclose(a.q, b.q, atol=1e-9, rtol=0)
     batches = _both(lambda: arm.ik_batch(targets, threads=2))
-    for mode, out in batches.items():
+    for mode, out in batches.items():  # the pure batch searches numerically, with its own seeds
         assert out.success.all()
-        for i, res in enumerate(singles[mode]):
-            if mode == "1" or res.iterations == 0:  # the pure numerical batch has its own seeds
-                np.testing.assert_allclose(out.q[i], res.q, atol=1e-9, rtol=0)
+        if mode == "1":
+            np.testing.assert_allclose(out.q, np.array([res.q for res in singles[mode]]), atol=1e-9, rtol=0)
 
 
 @pytest.mark.parametrize("seed", range(12))
@@ -166,3 +165,16 @@ def test_wrist_centre_in_closed_form_gives_the_nearest_branch(name: str):
     assert res.method == "spherical wrist" and res.iterations == 0
     d = [np.linalg.norm(s - arm.ik_seed) for s in res.solutions]
     assert d == sorted(d) and len(res.solutions) >= 2
+
+
+def test_import_and_fk_do_not_load_the_two_link_forms():
+    """``import robokin`` and FK import the same modules as before these forms; the first IK loads them."""
+    import subprocess
+    import sys
+
+    code = ("import sys, robokin; a = robokin.load_arm('configs/scara_cobra600.yaml'); a.fk([0, 0, 0, 0]); "
+            "before = 'robokin.ik.parallel' in sys.modules or 'robokin.ik.two_link' in sys.modules; "
+            "r = a.ik([0.4, 0.1, 0.25]); print(before, r.method, 'robokin.ik.parallel' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=CONFIGS.parent,
+                         timeout=120, check=True, env={"ROBOKIN_COMPILED": "0", "PATH": ""})
+    assert out.stdout.split() == ["False", "analytic", "True"]

@@ -180,8 +180,8 @@ def two_link_solve(arm: Arm, form: str, tgt: Target, q_seed: np.ndarray, opts: I
 def batch_two_link(arm: Arm, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray,
                    todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray, pos: np.ndarray,
                    ang: np.ndarray | None) -> np.ndarray:
-    """:func:`robokin.ik.two_link.batch_rows` on the compiled kernel, row by row as :meth:`Arm.ik` solves each. Returns
-    the rows left for the numerical search."""
+    """The rows ``todo`` of an ``ik_batch`` by :func:`robokin.ik.two_link.form`'s closed form on the compiled
+    kernel, each as :meth:`Arm.ik` solves it. Returns the rows left for the numerical search."""
     pose = R_t is not None
     form = two_link.form(arm, pose)
     assert form is not None

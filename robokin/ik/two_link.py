@@ -1,7 +1,8 @@
 """How :class:`robokin.arm.Arm` uses the two-link closed forms of :mod:`robokin.ik.parallel` on the pure-Python
 path (the compiled one is :mod:`robokin.ik.fast`, with the same candidates, picks and order): which form
-serves a target, a point with joints 4… held, a spherical wrist's pose with its centre in closed form, and
-an ``ik_batch``'s rows one by one."""
+serves a target, a point with joints 4… held, a spherical wrist's pose with its centre in closed form.
+(``ik_batch`` uses them on the compiled kernel only: row by row in Python they are slower than its
+vectorised LM.)"""
 
 from __future__ import annotations
 
@@ -81,27 +82,3 @@ def solve_point(arm: Arm, tgt: Target, q_seed: np.ndarray, opts: IKOptions,
                                 reason=f"closed form ({arm.closed_form_name()})", searches=0, method="analytic",
                                 solutions=(q,))
     return None
-
-
-def batch_rows(arm: Arm, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray, todo: np.ndarray,
-               opts: IKOptions, Q: np.ndarray, success: np.ndarray, pos: np.ndarray, ang: np.ndarray | None
-               ) -> np.ndarray:
-    """:func:`form`'s closed form for the rows ``todo`` of an ``ik_batch``, row by row as :meth:`Arm.ik` solves
-    each (plain Python), into the batch's arrays. Returns the rows left for the numerical search."""
-    which = form(arm, R_t is not None)
-    left = []
-    for i in todo:
-        tgt = Target(P_t[i], None if R_t is None else R_t[i])
-        if which == "wrist":
-            r = solve_wrist(arm, tgt, Q0[i], opts)
-        elif which == "point":
-            r = solve_point(arm, tgt, Q0[i], opts)
-        else:
-            r = arm._ik_closed_form(tgt, Q0[i], opts)
-        if r is None or not r.success:
-            left.append(i)
-            continue
-        Q[i], success[i], pos[i] = r.q, True, r.position_error
-        if ang is not None:
-            ang[i] = r.orientation_error
-    return np.array(left, dtype=todo.dtype)
