@@ -263,7 +263,9 @@ class Arm:
             return IKResult(q=q_seed.copy(), success=False, position_error=float("nan"),
                             orientation_error=None if tgt.position_only else float("nan"),
                             iterations=0, reason=why, searches=0, method="reach bound")
-        closed = self._ik_closed_form(tgt, q_seed, opts, all_solutions) if opts.closed_form else None
+        # the Newton solver is asked for by name (the lecture's method): it runs even where a closed form exists
+        use_closed = opts.closed_form and opts.solver is Solver.LM
+        closed = self._ik_closed_form(tgt, q_seed, opts, all_solutions) if use_closed else None
         if closed is not None:
             return closed
         kernel = compiled.for_solve() if opts.solver is Solver.LM else None

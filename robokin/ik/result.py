@@ -28,8 +28,9 @@ class IKOptions:
     search starts at ``q0``, the others at random joint vectors from a generator seeded with ``seed``, so
     the same call gives the same answer); ``timeout_s`` bounds the wall time of one solve.
     ``closed_form=False`` skips the closed forms: a numerical search from ``q0`` stays on ``q0``'s branch,
-    which IK along a path needs. The LM damping is ``λ = error_damping · ½‖e‖² + damping`` (Sugihara:
-    ``error_damping = 1`` and a small constant ``damping`` = w̄_N). ``threads``: worker threads of an
+    which IK along a path needs; ``solver=NEWTON`` skips them in :meth:`Arm.ik` too (it asks for that
+    method). The LM damping is ``λ = error_damping · ½‖e‖² + damping`` (Sugihara: ``error_damping = 1`` and
+    a small constant ``damping`` = w̄_N). ``threads``: worker threads of an
     ``ik_batch`` on the compiled kernel (0: one per core).
     """
 
