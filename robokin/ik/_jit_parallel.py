@@ -23,7 +23,11 @@ from robokin.ik._jit_closed import _wrap, pick_into, pick_scratch, wrist_branche
 @njit(cache=True, nogil=True)
 def _two_link(x, y, l1, l2, phi0):
     """The lecture's two-link solution (as :func:`robokin.ik.analytic._two_link`): (rotation of link 1 for
-    γ = +g, for γ = −g, g, how many branches: 1 or 2). The shared terms are computed once."""
+    γ = +g, for γ = −g, g, how many branches: 0 outside the annulus |l1 − l2| ≤ r ≤ l1 + l2 (1e-9 m slack),
+    else 1 or 2). The shared terms are computed once."""
+    r = math.hypot(x, y)
+    if r > l1 + l2 + 1e-9 or r < abs(l1 - l2) - 1e-9:
+        return 0.0, 0.0, 0.0, 0
     r2 = x * x + y * y
     cos_g = max(-1.0, min(1.0, (r2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)))
     g = math.acos(cos_g)
@@ -105,9 +109,6 @@ def parallel_candidates(F, J, p_t, R_t, pose, q_seed, psis, out):
         if m == 3:
             cp, s_ = math.cos(psi), math.sin(psi)
             wx, wy = x - (cp * u3x - s_ * u3y), y - (s_ * u3x + cp * u3y)
-        r = math.hypot(wx, wy)
-        if r > l1 + l2 + 1e-9 or r < abs(l1 - l2) - 1e-9:
-            continue
         t1_up, t1_down, g, branches = _two_link(wx, wy, l1, l2, phi0)
         for b in range(branches):
             t1, gamma = (t1_up, g) if b == 0 else (t1_down, -g)
@@ -157,9 +158,6 @@ def waist_two_link_candidates(W, P0, p_t, out):
         e2 = d2 * c - x2 * s + z2 * (zd * (1.0 - c)) + W[2] - W[14]
         x = e0 * W[15] + e1 * W[16] + e2 * W[17]
         y = e0 * W[18] + e1 * W[19] + e2 * W[20]
-        rr = math.hypot(x, y)
-        if rr > l1 + l2 + 1e-9 or rr < abs(l1 - l2) - 1e-9:
-            continue
         t1_up, t1_down, g, branches = _two_link(x, y, l1, l2, phi0)
         for b in range(branches):
             t1, gamma = (t1_up, g) if b == 0 else (t1_down, -g)
