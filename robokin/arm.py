@@ -12,8 +12,10 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, replace
+from functools import cached_property
 from pathlib import Path
 from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +28,9 @@ from robokin.ik.batch import solve_batch
 from robokin.ik.numeric import WRIST_SEEDS, search, search_compiled, wrist_centre_search
 from robokin.ik.result import IKOptions, IKResult, Solver, Target
 from robokin.spec import ArmSpec
+
+if TYPE_CHECKING:
+    from robokin.ik.parallel import ParallelAxes, WaistTwoLink
 
 _DEFAULT_OPTIONS = IKOptions()
 _F64 = np.dtype(np.float64)
@@ -82,8 +87,30 @@ class Arm:
         self._kparams_for: IKOptions | None = None
         self._kparams: tuple = ()
         self._wp_packed: np.ndarray | None = None
+        self._packed_forms: dict[str, tuple] = {}
         self._shape_q = (self.dof,)
         self._packed_flat = self.chain.packed_flat
+
+    @cached_property
+    def parallel_axes(self) -> ParallelAxes | None:
+        """The :class:`~robokin.ik.parallel.ParallelAxes` closed form when every axis is parallel (found at
+        first use: importing it costs ``import robokin`` a millisecond)."""
+        from robokin.ik.parallel import ParallelAxes
+
+        return ParallelAxes.detect(self.chain) if self.planar2r is None else None
+
+    @cached_property
+    def waist_two_link(self) -> WaistTwoLink | None:
+        """The :class:`~robokin.ik.parallel.WaistTwoLink` closed form for the first three joints (at first use)."""
+        from robokin.ik.parallel import WaistTwoLink
+
+        if self.waist_planar is not None or self.parallel_axes is not None:
+            return None
+        return WaistTwoLink.detect(self.chain)
+
+    @cached_property
+    def _wrist_centre0(self) -> np.ndarray | None:
+        return _two_link().wrist_centre_at_zero(self.chain, self.spherical_wrist)
 
     # ------------------------------------------------------------------ description
     @property
@@ -238,7 +265,9 @@ class Arm:
             return IKResult(q=q_seed.copy(), success=False, position_error=float("nan"),
                             orientation_error=None if tgt.position_only else float("nan"),
                             iterations=0, reason=why, searches=0, method="reach bound")
-        closed = self._ik_closed_form(tgt, q_seed, opts, all_solutions) if opts.closed_form else None
+        # the Newton solver is asked for by name (the lecture's method): it runs even where a closed form exists
+        use_closed = opts.closed_form and opts.solver is Solver.LM
+        closed = self._ik_closed_form(tgt, q_seed, opts, all_solutions) if use_closed else None
         if closed is not None:
             return closed
         kernel = compiled.for_solve() if opts.solver is Solver.LM else None
@@ -279,10 +308,19 @@ class Arm:
         """Which closed form this arm's geometry admits (None: numerical IK only)."""
         if self.planar2r is not None:
             return "planar two-link (points)"
+        if self.spherical_wrist is not None and self.waist_two_link is not None:
+            return ("spherical wrist on a waist + two-link arm (poses: the wrist centre, then the wrist, in closed "
+                    "form; points with joints 4… held)")
         if self.spherical_wrist is not None:
             return "spherical wrist (poses: wrist centre by LM on three joints, then the wrist in closed form)"
         if self.waist_planar is not None:
             return "waist + planar three-link (poses; points with the free pitch nearest the seed's)"
+        if self.parallel_axes is not None:
+            pa = self.parallel_axes
+            what = "points and poses" if pa.handles_pose() else "points"
+            return f"parallel axes, {pa.m} links in the plane ({what}; joints that move nothing held)"
+        if self.waist_two_link is not None:
+            return "waist + two-link (points, with joints 4… held)"
         return None
 
     def _nearest_first(self, qs: list[np.ndarray], q_near: np.ndarray, tol: float = 1e-4
@@ -333,6 +371,15 @@ class Arm:
             # a point: one joint to spare, so the closed form picks the pitch (--all searches numerically)
             wp = self.waist_planar
             cf, final, pick_one = wp.solve_position(tgt.position_m, float(wp.pitch_of(q_seed))), False, True
+        elif (pa := self.parallel_axes) is not None and (pa.handles_pose() if tgt.rotation is not None
+                                                          else not all_solutions):
+            kc = compiled.closed_forms() if compiled.for_solve() is not None else None
+            if kc is not None:
+                return _fast().two_link_solve(self, "parallel", tgt, q_seed, opts)
+            cands = pa.solve(tgt.position_m, tgt.rotation, q_seed)
+            cf, final, pick_one = ClosedForm(tuple(cands)), False, tgt.position_only
+        elif self.waist_two_link is not None and tgt.position_only and not all_solutions:
+            return _two_link().solve_point(self, tgt, q_seed, opts, _fast if compiled.for_solve() is not None else None)
         else:
             return None
         sols = []
@@ -362,6 +409,11 @@ class Arm:
         sw = self.spherical_wrist
         assert sw is not None and tgt.rotation is not None
         kc = compiled.closed_forms() if compiled.for_solve() is not None else None
+        if self.waist_two_link is not None:
+            closed = (_fast().two_link_solve(self, "wrist", tgt, q_seed, opts) if kc is not None
+                      else _two_link().solve_wrist(self, tgt, q_seed, opts))
+            if closed is not None:
+                return closed
         restarts = self.chain.restart_seeds(opts.seed, opts.max_searches - 1)
         n_seeds = min(WRIST_SEEDS, 1 + len(restarts))
         if kc is not None:
@@ -377,17 +429,24 @@ class Arm:
             if not ok:
                 continue
             cands = [np.array(q[:3] + w) for w in sw.wrist(self.chain, q[:3], R_t)]
-            sols, errs = [], []
-            for cand in self._nearest_first(cands, q_seed):
-                pos_q, ang_q = self._errors(cand, tgt)
-                if pos_q < opts.tol_m and ang_q is not None and ang_q < opts.tol_rad:
-                    sols.append(cand)
-                    errs.append((pos_q, ang_q))
+            sols, errs = self._passing(cands, tgt, q_seed, opts)
             if sols:
                 return IKResult(q=sols[0], success=True, position_error=errs[0][0], orientation_error=errs[0][1],
                                 iterations=iterations, reason="closed-form wrist on the solved wrist centre",
                                 searches=k + 1, method="spherical wrist", solutions=tuple(sols))
         return None
+
+    def _passing(self, cands: list[np.ndarray], tgt: Target, q_seed: np.ndarray, opts: IKOptions
+                 ) -> tuple[list[np.ndarray], list[tuple[float, float]]]:
+        """The pose candidates that fit the limits and pass FK, nearest ``q_seed`` first, with their (position m,
+        angle rad) errors."""
+        sols, errs = [], []
+        for cand in self._nearest_first(cands, q_seed):
+            pos_q, ang_q = self._errors(cand, tgt)
+            if pos_q < opts.tol_m and ang_q is not None and ang_q < opts.tol_rad:
+                sols.append(cand)
+                errs.append((pos_q, ang_q))
+        return sols, errs
 
     def ik_batch(self, targets: np.ndarray, q0: np.ndarray | list[float] | None = None, *,
                  options: IKOptions | None = None, **overrides: object) -> BatchIKResult:
@@ -433,6 +492,9 @@ class Arm:
                 assert r is not None
                 Q[i], success[i], pos[i] = r.q, r.success, r.position_error
             todo = todo[:0]
+        elif kc is not None and opts.closed_form and todo.size and _two_link().form(self, R_t is not None):
+            # compiled only: in plain Python these forms row by row are slower than the vectorised LM below
+            todo = _fast().batch_two_link(self, P_t, R_t, Q0, todo, opts, Q, success, pos, ang)
         if kc is not None and self.spherical_wrist is not None and R_t is not None and opts.closed_form:
             todo = _fast().batch_spherical_wrist(self, kc, P_t, R_t, Q0, todo, opts, Q, success, pos, ang, iters,
                                                  searches)
@@ -502,6 +564,13 @@ def _fast() -> ModuleType:
 
         _FAST.append(fast)
     return _FAST[0]
+
+
+def _two_link() -> ModuleType:
+    """:mod:`robokin.ik.two_link`, imported at the first IK that may use it (never at ``import robokin``)."""
+    from robokin.ik import two_link
+
+    return two_link
 
 
 def load_arm(path: str | Path) -> Arm:

@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from robokin.ik import _jit_parallel as kp
+from robokin.ik import two_link
 from robokin.ik.numeric import NEAR, WRIST_SEEDS
 from robokin.ik.result import IKOptions, IKResult, Target
 
@@ -133,6 +135,104 @@ def waist_planar(arm: Arm, kc: ModuleType, tgt: Target, q_seed: np.ndarray, opts
                     solutions=tuple(sols[i].copy() for i in range(got)))
 
 
+_FORM_CODES = {"parallel": 0, "point": 1, "wrist": 2}
+
+
+def _forms(arm: Arm) -> tuple:
+    """The arm's two-link closed forms packed for :mod:`robokin.ik._jit_parallel` (kept on the arm):
+    (F, J, W, W0, w_tool), with empty arrays where a form does not apply."""
+    packed = arm._packed_forms.get("two_link")
+    if packed is None:
+        none_f, none_i = np.zeros(0), np.zeros(3, dtype=np.int64)
+        F, ints = arm.parallel_axes.packed() if arm.parallel_axes is not None else (none_f, none_i)
+        W = arm.waist_two_link.packed() if arm.waist_two_link is not None else none_f
+        W0 = arm._wrist_centre0 if arm._wrist_centre0 is not None else np.zeros(3)
+        w_tool = np.array(arm.spherical_wrist.w_tool) if arm.spherical_wrist is not None else np.zeros(3)
+        packed = arm._packed_forms["two_link"] = (F, ints, W, np.ascontiguousarray(W0, dtype=float), w_tool)
+        arm._packed_forms["reason"] = f"closed form ({arm.closed_form_name()})"
+    return packed
+
+
+def two_link_solve(arm: Arm, form: str, tgt: Target, q_seed: np.ndarray, opts: IKOptions,
+                   restarts: np.ndarray | None = None, n_held: int = 0) -> IKResult | None:
+    """A two-link closed form (:func:`robokin.ik.two_link.form`) for one target on the compiled kernel, in one
+    call: the same candidates, pick and order as the pure path (:meth:`Arm._ik_closed_form`,
+    :func:`robokin.ik.two_link.solve_point`, :func:`robokin.ik.two_link.solve_wrist`). None to go on
+    numerically."""
+    F, ints, W, W0, w_tool = _forms(arm)
+    pose = tgt.rotation is not None
+    L, modified, B, Tt = arm.chain.packed
+    sols, errs = np.empty((8, arm.dof)), np.empty((8, 2))
+    got = kp.solve_one(_FORM_CODES[form], F, ints, W, W0, w_tool, L, modified, B, Tt, arm.chain.lower,
+                       arm.chain.upper, tgt.position_m, tgt.rotation if pose else _EYE3, pose, q_seed,
+                       _EYE3 if restarts is None else restarts, n_held, float(opts.tol_m), float(opts.tol_rad),
+                       sols, errs)
+    if not got:
+        return None
+    wrist = form == "wrist"
+    return IKResult(q=sols[0].copy(), success=True, position_error=float(errs[0, 0]),
+                    orientation_error=float(errs[0, 1]) if pose else None, iterations=0,
+                    reason=two_link.WRIST_CLOSED_REASON if wrist else arm._packed_forms["reason"], searches=0,
+                    method="spherical wrist" if wrist else "analytic",
+                    solutions=tuple(sols[i].copy() for i in range(got)))
+
+
+def batch_two_link(arm: Arm, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray,
+                   todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray, pos: np.ndarray,
+                   ang: np.ndarray | None) -> np.ndarray:
+    """The rows ``todo`` of an ``ik_batch`` by :func:`robokin.ik.two_link.form`'s closed form on the compiled
+    kernel, each as :meth:`Arm.ik` solves it. Returns the rows left for the numerical search."""
+    pose = R_t is not None
+    form = two_link.form(arm, pose)
+    assert form is not None
+    F, ints, W, W0, w_tool = _forms(arm)
+    L, modified, B, Tt = arm.chain.packed
+    restarts = arm.chain.restart_seeds(opts.seed, opts.max_searches - 1)
+    n_held = min(WRIST_SEEDS, 1 + len(restarts))
+    nq = len(todo)
+    P, R, S, q_o, ok_o, err_o = _closed_rows(todo, P_t, R_t, Q0, Q, success)
+    code = _FORM_CODES[form]
+
+    def run(sl: slice) -> None:
+        kp.two_link_many(code, F, ints, W, W0, w_tool, L, modified, B, Tt, arm.chain.lower, arm.chain.upper, P[sl],
+                         R[sl] if pose else R, pose, S[sl], restarts, n_held, float(opts.tol_m), float(opts.tol_rad),
+                         q_o[sl], ok_o[sl], err_o[sl])
+
+    run_blocks(nq, opts.threads, math.inf, run, CLOSED_BLOCK)
+    return _store_hits(todo, q_o, ok_o, err_o, Q, success, pos, ang)
+
+
+def _closed_rows(todo: np.ndarray, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray, Q: np.ndarray,
+                 success: np.ndarray) -> tuple[np.ndarray, ...]:
+    """A closed form's inputs (positions, rotations — one identity for points —, seeds) and outputs (q,
+    success, (position, angle) errors as NaN) for the rows ``todo``; when they are every row, the batch's own
+    ``Q`` and ``success`` arrays, so nothing needs copying back but the errors."""
+    every = len(todo) == len(Q)
+    rows = slice(None) if every else todo
+    P, S = np.ascontiguousarray(P_t[rows]), np.ascontiguousarray(Q0[rows])
+    R = np.ascontiguousarray(R_t[rows]) if R_t is not None else _EYE3[None]
+    err = np.full((len(todo), 2), np.nan)
+    if every:
+        return P, R, S, Q, success, err
+    return P, R, S, np.empty((len(todo), Q.shape[1])), np.zeros(len(todo), dtype=np.bool_), err
+
+
+def _store_hits(todo: np.ndarray, q_o: np.ndarray, ok_o: np.ndarray, err_o: np.ndarray, Q: np.ndarray,
+                success: np.ndarray, pos: np.ndarray, ang: np.ndarray | None) -> np.ndarray:
+    """Copy a closed form's solved rows (``ok_o``) of ``todo`` into the batch's arrays (unless
+    :func:`_closed_rows` had them written there); returns the rest."""
+    if q_o is Q:  # every row, written in place: rows that failed kept their seed and NaN errors
+        pos[:] = err_o[:, 0]
+        if ang is not None:
+            ang[:] = err_o[:, 1]
+        return np.flatnonzero(~success)
+    hit = todo[ok_o]
+    Q[hit], success[hit], pos[hit] = q_o[ok_o], True, err_o[ok_o, 0]
+    if ang is not None:
+        ang[hit] = err_o[ok_o, 1]
+    return todo[~ok_o]
+
+
 def batch(arm: Arm, kernel: ModuleType, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray,
                        todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray, pos: np.ndarray,
                        ang: np.ndarray | None, iters: np.ndarray, searches: np.ndarray) -> None:
@@ -205,9 +305,7 @@ def batch_waist_planar(arm: Arm, kc: ModuleType, P_t: np.ndarray, R_t: np.ndarra
         arm._wp_packed = arm.waist_planar.packed()
     L, modified, B, Tt = arm.chain.packed
     nq = len(todo)
-    q_o, ok_o, err_o = np.empty((nq, arm.dof)), np.zeros(nq, dtype=np.bool_), np.empty((nq, 2))
-    R = np.ascontiguousarray(R_t[todo]) if R_t is not None else _EYE3[None]
-    P, S = np.ascontiguousarray(P_t[todo]), np.ascontiguousarray(Q0[todo])
+    P, R, S, q_o, ok_o, err_o = _closed_rows(todo, P_t, R_t, Q0, Q, success)
     W, wp = arm._wp_packed, arm.waist_planar
 
     def run(sl: slice) -> None:
@@ -215,31 +313,46 @@ def batch_waist_planar(arm: Arm, kc: ModuleType, P_t: np.ndarray, R_t: np.ndarra
                              R[sl] if R_t is not None else R, R_t is not None, S[sl], wp.s3, wp.s4,
                              float(opts.tol_m), float(opts.tol_rad), q_o[sl], ok_o[sl], err_o[sl])
 
-    run_blocks(nq, opts.threads, math.inf, run)
-    hit = todo[ok_o]
-    Q[hit], success[hit], pos[hit] = q_o[ok_o], True, err_o[ok_o, 0]
-    if ang is not None:
-        ang[hit] = err_o[ok_o, 1]
-    return todo[~ok_o]
+    run_blocks(nq, opts.threads, math.inf, run, CLOSED_BLOCK)
+    return _store_hits(todo, q_o, ok_o, err_o, Q, success, pos, ang)
 
 
-def run_blocks(rows: int, threads: int, deadline: float, run: Callable[[slice], None]) -> None:
-    """``run`` over blocks of :data:`BATCH_BLOCK` rows, on ``threads`` worker threads (0: one per core; the
-    compiled kernels release the GIL, and each block writes only its own rows), none started after
-    ``deadline`` (``time.perf_counter()``)."""
-    starts = range(0, rows, BATCH_BLOCK)
+CLOSED_BLOCK = 512
+"""Rows of a closed-form batch per kernel call: a row costs 1–5 µs, so smaller blocks would spend more on
+handing them to threads than they save."""
+_POOL: list = []  # [(workers, ThreadPoolExecutor)] once a batch has used threads
+
+
+def _pool(workers: int):
+    """A thread pool kept for the process (starting threads costs ~0.1 ms a batch), grown on demand."""
+    if not _POOL or _POOL[0][0] < workers:
+        from concurrent.futures import ThreadPoolExecutor  # here: importing it costs CLI start-up (logging, queue)
+
+        if _POOL:
+            _POOL.pop()[1].shutdown(wait=False)
+        _POOL.append((workers, ThreadPoolExecutor(workers, thread_name_prefix="robokin-ik")))
+    return _POOL[0][1]
+
+
+def run_blocks(rows: int, threads: int, deadline: float, run: Callable[[slice], None], block: int = BATCH_BLOCK
+               ) -> None:
+    """``run`` over blocks of ``block`` rows on ``threads`` threads (0: one per core), the calling thread one
+    of them (the compiled kernels release the GIL, and each block writes only its own rows); each thread
+    takes the next block not yet taken, and none is started after ``deadline`` (``time.perf_counter()``)."""
+    starts = range(0, rows, block)
     n_threads = min(threads or os.cpu_count() or 1, len(starts))
+    taken = iter(starts)  # next() on a range iterator is atomic under the GIL
 
-    def work(mine: range) -> None:
-        for b in mine:
+    def work() -> None:
+        for b in taken:
             if time.perf_counter() > deadline:
                 return
-            run(slice(b, b + BATCH_BLOCK))
+            run(slice(b, b + block))
 
     if n_threads <= 1:
-        work(starts)
+        work()
         return
-    from concurrent.futures import ThreadPoolExecutor  # here: importing it costs CLI start-up (logging, queue)
-
-    with ThreadPoolExecutor(n_threads) as pool:
-        list(pool.map(work, [starts[i::n_threads] for i in range(n_threads)]))
+    helpers = [_pool(n_threads - 1).submit(work) for _ in range(n_threads - 1)]
+    work()
+    for h in helpers:
+        h.result()
