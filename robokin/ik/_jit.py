@@ -359,7 +359,7 @@ def solve_many(L, modified, B, Tt, lower, upper, P_t, R_t, pose, Q0, restarts, t
 @njit(cache=True, nogil=True)
 def fit_nearest(q, L, lower, upper, q_near, out):
     """``q`` moved by whole turns on revolute joints to lie inside the limits, nearest ``q_near`` (as
-    :func:`robokin.arm._fit_to_limits`), into ``out``; False if no turn fits."""
+    :func:`robokin.ik.dispatch.fit_to_limits`), into ``out``; False if no turn fits."""
     two_pi = 2.0 * math.pi
     for j in range(q.shape[0]):
         v, lo, hi = q[j], lower[j], upper[j]

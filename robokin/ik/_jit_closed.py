@@ -1,6 +1,6 @@
 """Compiled closed forms (numba): :class:`robokin.ik.analytic.WaistPlanar` candidates and the common pick —
 every candidate fitted into the limits by whole turns, nearest the seed first, duplicates dropped, each
-checked by FK — as :meth:`robokin.arm.Arm._ik_closed_form` does it, operation for operation.
+checked by FK — as :func:`robokin.ik.dispatch.closed_form` does it, operation for operation.
 
 Loaded with :mod:`robokin.ik._jit` by :mod:`robokin.ik.compiled`; never imported at ``import robokin``.
 A WaistPlanar comes packed by :meth:`robokin.ik.analytic.WaistPlanar.packed` as one float array ``W``:
@@ -194,7 +194,7 @@ def pick_into(cands, count, L, modified, B, Tt, lower, upper, p_t, R_t, pose, q_
         n_kept += 1
         state(L, modified, B, Tt, f, axes, origins, T)
         pos, ang = pose_error(T, p_t, R_t, pose, e)
-        if pose:  # the angle as Arm._errors measures it: acos of the trace, clipped
+        if pose:  # the angle as robokin.ik.dispatch.errors measures it: acos of the trace, clipped
             c = 0.0
             for a in range(3):
                 for b in range(3):
@@ -360,7 +360,7 @@ def wrist_centre_search(L, modified, B, Tt, lower, upper, t_m, W_t, q, tol, max_
 @njit(cache=True, nogil=True)
 def spherical_wrist(S, L, modified, B, Tt, lower, upper, p_t, R_t, q0, restarts, n_restarts, tol_m, tol_rad,
                     max_iterations, patience, progress, k_e, w_bar, sols, errs):
-    """:meth:`robokin.arm.Arm._ik_spherical_wrist` (``S`` = [t_m, w_tool]): seeds ``q0`` then the first
+    """:func:`robokin.ik.dispatch.spherical_wrist` (``S`` = [t_m, w_tool]): seeds ``q0`` then the first
     ``n_restarts`` restarts; the valid branches of the first seed that has any go to ``sols`` / ``errs``
     (nearest ``q0`` first). Returns (branches, iterations, searches)."""
     n = L.shape[0]

@@ -178,7 +178,7 @@ def scratch(n):
 
 @njit(cache=True, nogil=True)
 def parallel_pick(F, J, L, modified, B, Tt, lower, upper, p_t, R_t, pose, q_seed, tol_m, tol_rad, sols, errs, sc):
-    """:meth:`Arm._ik_closed_form` for :class:`ParallelAxes`: the valid candidates into ``sols`` / ``errs``
+    """:func:`robokin.ik.dispatch.closed_form` for :class:`ParallelAxes`: the valid candidates into ``sols`` / ``errs``
     (≥ 8 rows; only the nearest for a point), nearest the seed first. Returns how many."""
     cands, psis = sc[0], sc[4]
     count = parallel_candidates(F, J, p_t, R_t, pose, q_seed, psis, cands)

@@ -1,6 +1,7 @@
 """Arm's IK and FK on the compiled kernel (:mod:`robokin.ik._jit`, :mod:`robokin.ik._jit_closed`): the
-same seeds, steps, branches and picks as the pure-Python paths in :mod:`robokin.arm`, one kernel call per
-solve (or per block of batch rows). Imported by :class:`robokin.arm.Arm` only once the kernel is loaded."""
+same seeds, steps, branches and picks as the pure-Python paths in :mod:`robokin.ik.dispatch` and
+:mod:`robokin.ik.dispatch_batch`, one kernel call per solve (or per block of batch rows). Imported by them
+(and by :meth:`robokin.Arm.fk`) only once the kernel is loaded."""
 
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ BATCH_BLOCK = 256
 
 
 def fk(arm: Arm, kernel: ModuleType, q: np.ndarray | list[float]) -> np.ndarray | None:
-    """:meth:`fk` on the compiled kernel for well-formed input; None sends anything else (wrong shape,
+    """:meth:`robokin.Arm.fk` on the compiled kernel for well-formed input; None sends anything else (wrong shape,
     not finite, not numbers) to the checked path, which raises."""
     if type(q) is not np.ndarray or q.dtype != np.float64 or not q.flags.c_contiguous:
         try:
@@ -46,7 +47,7 @@ def fk(arm: Arm, kernel: ModuleType, q: np.ndarray | list[float]) -> np.ndarray 
 
 
 def ik(arm: Arm, kernel: ModuleType, tgt: Target, q_seed: np.ndarray, opts: IKOptions) -> IKResult:
-    """:meth:`ik`'s numerical search on the compiled kernel, in one call for the usual case (the seed's
+    """:meth:`robokin.Arm.ik`'s numerical search on the compiled kernel, in one call for the usual case (the seed's
     search and the first :data:`FIRST_RESTARTS` restarts); further restarts in blocks, with the time
     limit checked between them. The same seeds and answers as :func:`robokin.ik.numeric.search`."""
     t_start = time.perf_counter()
@@ -91,7 +92,7 @@ def ik(arm: Arm, kernel: ModuleType, tgt: Target, q_seed: np.ndarray, opts: IKOp
 
 def spherical_wrist(arm: Arm, kc: ModuleType, tgt: Target, q_seed: np.ndarray, opts: IKOptions,
                                  restarts: np.ndarray, n_seeds: int) -> IKResult | None:
-    """:meth:`_ik_spherical_wrist` on the compiled kernel (the same seeds, steps, branches and pick)."""
+    """:func:`robokin.ik.dispatch.spherical_wrist` on the compiled kernel (the same seeds, steps, branches and pick)."""
     sw = arm.spherical_wrist
     assert sw is not None
     L, modified, B, Tt = arm.chain.packed
@@ -110,7 +111,7 @@ def spherical_wrist(arm: Arm, kc: ModuleType, tgt: Target, q_seed: np.ndarray, o
 
 def waist_planar(arm: Arm, kc: ModuleType, tgt: Target, q_seed: np.ndarray, opts: IKOptions
                               ) -> IKResult | None:
-    """:meth:`_ik_closed_form` for a waist + planar arm on the compiled kernel: the same candidates,
+    """:func:`robokin.ik.dispatch.closed_form` for a waist + planar arm on the compiled kernel: the same candidates,
     fitting, order and FK check (tests/test_ik_compiled.py compares them); None to go on numerically."""
     assert arm.waist_planar is not None
     if arm._wp_packed is None:
@@ -156,7 +157,7 @@ def _forms(arm: Arm) -> tuple:
 def two_link_solve(arm: Arm, form: str, tgt: Target, q_seed: np.ndarray, opts: IKOptions,
                    restarts: np.ndarray | None = None, n_held: int = 0) -> IKResult | None:
     """A two-link closed form (:func:`robokin.ik.two_link.form`) for one target on the compiled kernel, in one
-    call: the same candidates, pick and order as the pure path (:meth:`Arm._ik_closed_form`,
+    call: the same candidates, pick and order as the pure path (:func:`robokin.ik.dispatch.closed_form`,
     :func:`robokin.ik.two_link.solve_point`, :func:`robokin.ik.two_link.solve_wrist`). None to go on
     numerically."""
     F, ints, W, W0, w_tool = _forms(arm)
@@ -236,7 +237,7 @@ def _store_hits(todo: np.ndarray, q_o: np.ndarray, ok_o: np.ndarray, err_o: np.n
 def batch(arm: Arm, kernel: ModuleType, P_t: np.ndarray, R_t: np.ndarray | None, Q0: np.ndarray,
                        todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray, pos: np.ndarray,
                        ang: np.ndarray | None, iters: np.ndarray, searches: np.ndarray) -> None:
-    """The rows ``todo`` of an ``ik_batch`` on the compiled kernel: each row solved exactly as :meth:`ik`
+    """The rows ``todo`` of an ``ik_batch`` on the compiled kernel: each row solved exactly as :meth:`robokin.Arm.ik`
     solves it (its seed, then the shared restarts), in blocks of :data:`BATCH_BLOCK` rows between which
     the batch's time limit (``timeout_s`` per target) is checked; rows not reached keep their seed."""
     deadline = time.perf_counter() + opts.timeout_s * max(1, len(P_t))
@@ -268,7 +269,7 @@ def batch_spherical_wrist(arm: Arm, kc: ModuleType, P_t: np.ndarray, R_t: np.nda
                                        todo: np.ndarray, opts: IKOptions, Q: np.ndarray, success: np.ndarray,
                                        pos: np.ndarray, ang: np.ndarray | None, iters: np.ndarray,
                                        searches: np.ndarray) -> np.ndarray:
-    """The spherical-wrist split for the rows ``todo`` of an ``ik_batch`` (each as :meth:`ik` does it).
+    """The spherical-wrist split for the rows ``todo`` of an ``ik_batch`` (each as :meth:`robokin.Arm.ik` does it).
     Returns the rows left for the numerical search."""
     sw = arm.spherical_wrist
     assert sw is not None and ang is not None
@@ -298,7 +299,8 @@ def batch_spherical_wrist(arm: Arm, kc: ModuleType, P_t: np.ndarray, R_t: np.nda
 def batch_waist_planar(arm: Arm, kc: ModuleType, P_t: np.ndarray, R_t: np.ndarray | None,
                                     Q0: np.ndarray, todo: np.ndarray, opts: IKOptions, Q: np.ndarray,
                                     success: np.ndarray, pos: np.ndarray, ang: np.ndarray | None) -> np.ndarray:
-    """:meth:`_ik_batch_waist_planar` on the compiled kernel, row by row as :meth:`ik` solves each.
+    """The waist + planar closed form of :mod:`robokin.ik.dispatch_batch` on the compiled kernel, row by row as
+    :meth:`robokin.Arm.ik` solves each.
     Returns the rows left for the numerical search."""
     assert arm.waist_planar is not None
     if arm._wp_packed is None:

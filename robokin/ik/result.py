@@ -1,4 +1,4 @@
-"""Value objects of IK: what to solve for, how hard to try, and what came out."""
+"""Value objects of IK: what to solve for, how hard to try, and what came out (one target or a batch)."""
 
 from __future__ import annotations
 
@@ -126,3 +126,17 @@ class IKResult:
     searches: int = 0
     method: str = "lm"
     solutions: tuple[np.ndarray, ...] = field(default_factory=tuple)
+
+
+@dataclass(frozen=True)
+class BatchIKResult:
+    """Per-target arrays from :meth:`robokin.Arm.ik_batch`: ``q`` (N, n) in rad / m, ``success`` (N,),
+    ``position_error`` (N,) m, ``orientation_error`` (N,) rad or None for points, ``iterations`` (N,),
+    ``searches`` (N,)."""
+
+    q: np.ndarray
+    success: np.ndarray
+    position_error: np.ndarray
+    orientation_error: np.ndarray | None
+    iterations: np.ndarray
+    searches: np.ndarray

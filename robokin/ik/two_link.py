@@ -1,4 +1,4 @@
-"""How :class:`robokin.arm.Arm` uses the two-link closed forms of :mod:`robokin.ik.parallel` on the pure-Python
+"""How IK (:mod:`robokin.ik.dispatch`) uses the two-link closed forms of :mod:`robokin.ik.parallel` on the pure-Python
 path (the compiled one is :mod:`robokin.ik.fast`, with the same candidates, picks and order): which form
 serves a target, a point with joints 4… held, a spherical wrist's pose with its centre in closed form.
 (``ik_batch`` uses them on the compiled kernel only: row by row in Python they are slower than its
@@ -14,6 +14,7 @@ import numpy as np
 
 from robokin.chain import Chain
 from robokin.ik.analytic import SphericalWrist
+from robokin.ik.dispatch import errors, nearest_first, passing
 from robokin.ik.numeric import WRIST_SEEDS
 from robokin.ik.result import IKOptions, IKResult, Target
 
@@ -53,7 +54,7 @@ def solve_wrist(arm: Arm, tgt: Target, q_seed: np.ndarray, opts: IKOptions) -> I
     R_t = tgt.rotation
     W_t = tgt.position_m + R_t @ np.array(sw.w_tool)
     cands = [np.array([*q123, *w]) for q123 in wtl.solve(W_t, W0) for w in sw.wrist(arm.chain, list(q123), R_t)]
-    sols, errs = arm._passing(cands, tgt, q_seed, opts)
+    sols, errs = passing(arm, cands, tgt, q_seed, opts)
     if not sols:
         return None
     return IKResult(q=sols[0], success=True, position_error=errs[0][0], orientation_error=errs[0][1],
@@ -75,8 +76,8 @@ def solve_point(arm: Arm, tgt: Target, q_seed: np.ndarray, opts: IKOptions,
         return fast().two_link_solve(arm, "point", tgt, q_seed, opts, restarts, n_held)
     for k in range(n_held):
         held = q_seed if k == 0 else restarts[k - 1]
-        for q in arm._nearest_first(wtl.solve_position(arm.chain, tgt.position_m, held), q_seed):
-            pos_q, _ = arm._errors(q, tgt)
+        for q in nearest_first(arm, wtl.solve_position(arm.chain, tgt.position_m, held), q_seed):
+            pos_q, _ = errors(arm, q, tgt)
             if pos_q < opts.tol_m:
                 return IKResult(q=q, success=True, position_error=pos_q, orientation_error=None, iterations=0,
                                 reason=f"closed form ({arm.closed_form_name()})", searches=0, method="analytic",
