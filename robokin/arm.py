@@ -174,12 +174,27 @@ class Arm:
         T, _, _, _ = self.chain.batch_state(np.atleast_2d(arr))
         return T[0] if arr.ndim == 1 else T
 
+    def _one_q(self, q: np.ndarray | list[float]) -> np.ndarray | None:
+        """``q`` as a float array of shape (n,) for the compiled kernel (which checks it is finite); None for
+        anything else, which the checked path takes (and raises for)."""
+        if type(q) is not np.ndarray or q.dtype != _F64:
+            try:
+                q = np.asarray(q, dtype=float)
+            except (TypeError, ValueError):
+                return None
+        return q if q.shape == self._shape_q else None
+
     def frames(self, q: np.ndarray | list[float]) -> np.ndarray:
         """Every frame of the chain in the world: base, the n DH link frames, tool → (n+2, 4, 4).
 
         ``frames[i]`` for 1 ≤ i ≤ n is DH frame i (after link i); for (B, n) input the result is
         (B, n+2, 4, 4).
         """
+        kernel = compiled.loaded()  # as fk: never loads the kernel
+        if kernel is not None and (q1 := self._one_q(q)) is not None:
+            F = np.empty((self.dof + 2, 4, 4))
+            if kernel.frames_into(self._packed_flat, q1, F):
+                return F
         arr = self.check_q(q)
         _, _, _, F = self.chain.batch_state(np.atleast_2d(arr), want_frames=True)
         assert F is not None
@@ -195,6 +210,11 @@ class Arm:
         Column i is ``[z_i × (p_tool − o_i); z_i]`` for a revolute joint and ``[z_i; 0]`` for a prismatic
         one (z_i, o_i: joint i's axis and origin). (B, n) input gives (B, 6, n).
         """
+        kernel = compiled.loaded()  # as fk: never loads the kernel
+        if kernel is not None and (q1 := self._one_q(q)) is not None:
+            J = np.empty((6, self.dof))
+            if kernel.geometric_jacobian_into(self._packed_flat, q1, J):
+                return J
         arr = self.check_q(q)
         T, axes, origins, _ = self.chain.batch_state(np.atleast_2d(arr))
         J = self.chain.batch_jacobian(T, axes, origins)

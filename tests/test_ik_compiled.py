@@ -50,45 +50,54 @@ def test_fk_and_jacobian_agree_on_random_arms(spec: ArmSpec, seed: int):
     arm = robokin.Arm(spec)
     L, modified, B, Tt = arm.chain.packed
     Q = np.array([random_q(arm, np.random.default_rng(seed + k)) for k in range(3)])
-    T_ref, axes, origins, _ = arm.chain.batch_state(Q)
+    T_ref, axes, origins, F_ref = arm.chain.batch_state(Q, want_frames=True)
     J_ref = arm.chain.batch_jacobian(T_ref, axes, origins)
     np.testing.assert_allclose(K.fk_many(L, modified, B, Tt, Q), T_ref, atol=1e-12, rtol=0)
-    for q, T, J in zip(Q, T_ref, J_ref):
-        T_k = np.empty((4, 4))
+    for q, T, J, F in zip(Q, T_ref, J_ref, F_ref):
+        T_k, J_k, F_k = np.empty((4, 4)), np.empty((6, arm.dof)), np.empty((arm.dof + 2, 4, 4))
         assert K.fk_into(arm.chain.packed_flat, q, T_k)
         np.testing.assert_allclose(T_k, T, atol=1e-12, rtol=0)
+        assert K.geometric_jacobian_into(arm.chain.packed_flat, q, J_k)
+        np.testing.assert_allclose(J_k, J, atol=1e-12, rtol=0)
+        assert K.frames_into(arm.chain.packed_flat, q, F_k)
+        np.testing.assert_allclose(F_k, F, atol=1e-12, rtol=0)
         np.testing.assert_allclose(K.jacobian(L, modified, B, Tt, q), J, atol=1e-9, rtol=0)
         st_ = arm.chain.scalar_state(q.tolist())
         np.testing.assert_allclose(np.array(arm.chain.scalar_jacobian(st_)), J, atol=1e-9, rtol=0)
 
 
+@pytest.mark.parametrize("method", ["fk", "jacobian", "frames"])
 @settings(max_examples=120, deadline=None, derandomize=True)
 @given(spec=random_specs(), seed=st.integers(0, 2**32 - 1))
-def test_arm_fk_is_the_same_on_both_paths(spec: ArmSpec, seed: int):
-    """``Arm.fk`` on the kernel (the inline call for a float array, and the forms that go round it: a list,
-    a strided or read-only array, a batch) against the pure-Python path: the same poses, each a fresh array."""
+def test_arm_fk_jacobian_frames_are_the_same_on_both_paths(method: str, spec: ArmSpec, seed: int):
+    """``Arm.fk`` / ``Arm.jacobian`` / ``Arm.frames`` on the kernel (the call for a float array, and the forms
+    that go round it: a list, a strided or read-only array, a batch) against the pure-Python path, on random DH
+    arms (both conventions, prismatic joints, tools, base frames): the same arrays to 1e-12, each a fresh one."""
     arm = robokin.Arm(spec)
+    of = getattr(arm, method)
     rng = np.random.default_rng(seed)
     q = random_q(arm, rng)
     Q = np.array([random_q(arm, rng) for _ in range(3)])
-    T_ref, T_batch_ref = _with("0", lambda: (arm.fk(q), arm.fk(Q)))
+    ref, batch_ref = _with("0", lambda: (of(q), of(Q)))
     read_only = q.copy()
     read_only.setflags(write=False)
     forms = [q, q.tolist(), np.repeat(q, 2)[::2], read_only]
     assert compiled.mode() != "0" and compiled.loaded() is not None
-    poses = [arm.fk(f) for f in forms]
-    for T in poses:
-        np.testing.assert_allclose(T, T_ref, atol=1e-12, rtol=0)
-    assert poses[0] is not arm.fk(q) and not np.shares_memory(poses[0], arm.fk(q))
-    np.testing.assert_allclose(arm.fk(Q), T_batch_ref, atol=1e-12, rtol=0)
+    outs = [of(f) for f in forms]
+    for out in outs:
+        assert out.shape == ref.shape
+        np.testing.assert_allclose(out, ref, atol=1e-12, rtol=0)
+    assert outs[0] is not of(q) and not np.shares_memory(outs[0], of(q))
+    np.testing.assert_allclose(of(Q), batch_ref, atol=1e-12, rtol=0)
 
 
-def test_fk_of_bad_joint_values_still_raises():
+@pytest.mark.parametrize("method", ["fk", "jacobian", "frames"])
+def test_fk_jacobian_frames_of_bad_joint_values_still_raise(method: str):
     arm = robokin.load_arm(CONFIGS / "ur5.yaml")
     for bad in ([0.0] * 5, [math.nan] * 6, [math.inf, 0, 0, 0, 0, 0], "abc", np.zeros((2, 3)),
                 np.zeros(5), np.zeros(7), np.full(6, math.nan), np.array([0, 0, math.inf, 0, 0, 0])):
         with pytest.raises(robokin.JointValueError):
-            arm.fk(bad)
+            getattr(arm, method)(bad)
 
 
 @settings(max_examples=80, deadline=None, derandomize=True)
@@ -233,7 +242,7 @@ def _python(code: str, **env: str) -> str:
 
 def test_import_and_one_solve_do_not_load_numba():
     code = ("import sys, robokin; a = robokin.load_arm('configs/ur5.yaml'); r = a.ik([0.3, 0.2, 0.1]); "
-            "a.fk(r.q); r = a.ik(a.fk(r.q)); a.frames(r.q); print(r.success, 'numba' in sys.modules)")
+            "a.fk(r.q); r = a.ik(a.fk(r.q)); a.frames(r.q); a.jacobian(r.q); print(r.success, 'numba' in sys.modules)")
     assert _python(code) == "True False"
 
 

@@ -9,8 +9,8 @@ The arithmetic is the scalar kernel's (:meth:`robokin.chain.Chain.scalar_state`,
 operation for operation, so both paths give the same answers to rounding (tests/test_ik_compiled.py checks
 it). The chain comes packed by :meth:`robokin.chain.Chain.packed`: ``L`` (n, 6) rows ``revolute, theta0, d0,
 a, cos alpha, sin alpha`` (SI), ``modified`` (1 for Craig's convention), base and tool 4×4; :func:`fk_into`
-takes the same in one flat array (:attr:`robokin.chain.Chain.packed_flat`), so that one FK costs the fewest
-argument conversions.
+(and :func:`geometric_jacobian_into`, :func:`frames_into`) take the same in one flat array
+(:attr:`robokin.chain.Chain.packed_flat`), so that one call costs the fewest argument conversions.
 """
 
 from __future__ import annotations
@@ -80,18 +80,28 @@ and the tool's top three rows (3×4 each, row-major)."""
 _Q_ANY = types.Array(types.float64, 1, "A", readonly=True)  # any stride, writable or not
 
 
+@njit(cache=True, nogil=True)
+def flat_joints(P, q):
+    """The number of joints of the chain packed flat in ``P``; -1 when ``q`` has another length or is not
+    finite."""
+    n = (P.shape[0] - FLAT_HEAD) // 6
+    if q.shape[0] != n:
+        return -1
+    for j in range(n):
+        if not math.isfinite(q[j]):
+            return -1
+    return n
+
+
 @njit(types.boolean(types.float64[::1], _Q_ANY, types.float64[:, ::1]), cache=True, nogil=True)
 def fk_into(P, q, T):
     """World pose of the tool at ``q`` (rad / m) into ``T`` (4, 4; m) for the chain packed flat in ``P``
     (:attr:`robokin.chain.Chain.packed_flat`). False, with ``T`` untouched, when ``q`` has the wrong length or
     is not finite. One explicit signature (``q`` of any stride, read-only or not): the dispatcher never compiles
     another, and three arguments are all it converts per call."""
-    n = (P.shape[0] - FLAT_HEAD) // 6
-    if q.shape[0] != n:
+    n = flat_joints(P, q)
+    if n < 0:
         return False
-    for j in range(n):
-        if not math.isfinite(q[j]):
-            return False
     L = P[FLAT_HEAD:].reshape((n, 6))
     state(L, int(P[0]), P[1:13].reshape((3, 4)), P[13:FLAT_HEAD].reshape((3, 4)), q, None, None, T)
     return True
@@ -140,6 +150,45 @@ def jacobian(L, modified, B, Tt, q):
     J = np.empty((6, n))
     jacobian_into(L, T, axes, origins, J, 6)
     return J
+
+
+@njit(types.boolean(types.float64[::1], _Q_ANY, types.float64[:, ::1]), cache=True, nogil=True)
+def geometric_jacobian_into(P, q, J):
+    """:func:`jacobian` for the chain packed flat in ``P``, into ``J`` (6, n): the linear rows (m/rad for a
+    revolute joint, m/m for a prismatic one), then the angular rows (rad/rad; 0 for a prismatic joint). False,
+    with ``J`` untouched, as :func:`fk_into`; one explicit signature, as it."""
+    n = flat_joints(P, q)
+    if n < 0 or J.shape[0] != 6 or J.shape[1] != n:
+        return False
+    L = P[FLAT_HEAD:].reshape((n, 6))
+    T = np.empty((4, 4))
+    axes = np.empty((n, 3))
+    origins = np.empty((n, 3))
+    state(L, int(P[0]), P[1:13].reshape((3, 4)), P[13:FLAT_HEAD].reshape((3, 4)), q, axes, origins, T)
+    jacobian_into(L, T, axes, origins, J, 6)
+    return True
+
+
+@njit(types.boolean(types.float64[::1], _Q_ANY, types.float64[:, :, ::1]), cache=True, nogil=True)
+def frames_into(P, q, F):
+    """Every frame of the chain packed flat in ``P`` at ``q`` into ``F`` (n+2, 4, 4; m): the base, DH frame j
+    after link j, the tool — as :meth:`robokin.chain.Chain.batch_state` gives them. Frame j is :func:`state`
+    of the first j links with no tool, the same operations as the whole chain's first j links (quadratic in n:
+    28 link steps for 7 joints, still under the call's own cost). False, with ``F`` untouched, as
+    :func:`fk_into`."""
+    n = flat_joints(P, q)
+    if n < 0 or F.shape[0] != n + 2:
+        return False
+    L, modified = P[FLAT_HEAD:].reshape((n, 6)), int(P[0])
+    B, Tt = P[1:13].reshape((3, 4)), P[13:FLAT_HEAD].reshape((3, 4))
+    no_tool = np.zeros((3, 4))
+    no_tool[0, 0], no_tool[1, 1], no_tool[2, 2] = 1.0, 1.0, 1.0
+    F[0, :3, :] = B
+    F[0, 3, 0], F[0, 3, 1], F[0, 3, 2], F[0, 3, 3] = 0.0, 0.0, 0.0, 1.0
+    for j in range(1, n + 1):
+        state(L[:j], modified, B, no_tool, q, None, None, F[j])
+    state(L, modified, B, Tt, q, None, None, F[n + 1])
+    return True
 
 
 @njit(cache=True, nogil=True)

@@ -1,4 +1,4 @@
-"""When IK and FK run on the compiled kernel (:mod:`robokin.ik._jit`, numba) and when on plain Python.
+"""When IK, FK, Jacobians and frames run on the compiled kernel (:mod:`robokin.ik._jit`, numba), when on Python.
 
 Both paths give the same answers (to rounding); the compiled one is 10–50× faster per solve but costs
 ~0.5 s to load (importing numba and its cached machine code) and, the first time on a machine, some
@@ -99,7 +99,8 @@ def cached() -> bool:
 
 
 def for_solve() -> ModuleType | None:
-    """The kernel for one IK or FK call, loading it when the policy says so (None: plain Python)."""
+    """The kernel for one IK call, loading it when the policy says so (None: plain Python). FK, Jacobians and
+    frames ask :func:`loaded` instead: they never load it."""
     kernel = _state["kernel"]
     if kernel is not None:
         return None if _state["mode"] == "0" else kernel  # type: ignore[return-value]
@@ -125,7 +126,8 @@ def note_python_time(t0: float) -> None:
 
 
 def warm() -> float:
-    """Compile (or load) every kernel entry IK and FK use, on the shipped kinds of chains; seconds taken."""
+    """Compile (or load) every kernel entry IK, FK, Jacobians and frames use, on the shipped kinds of chains;
+    seconds taken."""
     import numpy as np
 
     import robokin
@@ -150,6 +152,8 @@ def warm() -> float:
             arm = robokin.Arm(ArmSpec(name=name, convention=Convention.STANDARD, joints=joints))
             T = arm.fk(arm.ik_seed + 0.2)
             arm.fk(np.stack([arm.ik_seed] * 2))
+            arm.jacobian(arm.ik_seed)
+            arm.frames(arm.ik_seed)
             for target in (T, T[:3, 3]):
                 arm.ik(target)
                 arm.ik(target, all_solutions=True, max_searches=2)
