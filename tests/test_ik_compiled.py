@@ -3,10 +3,14 @@ answers on random arms; the policy that keeps numba out of ``import robokin``; t
 
 from __future__ import annotations
 
+import hashlib
 import math
+import pickle
+import shutil
 import subprocess
 import sys
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -61,7 +65,6 @@ def test_fk_and_jacobian_agree_on_random_arms(spec: ArmSpec, seed: int):
         np.testing.assert_allclose(J_k, J, atol=1e-12, rtol=0)
         assert K.frames_into(arm.chain.packed_flat, q, F_k)
         np.testing.assert_allclose(F_k, F, atol=1e-12, rtol=0)
-        np.testing.assert_allclose(K.jacobian(L, modified, B, Tt, q), J, atol=1e-9, rtol=0)
         st_ = arm.chain.scalar_state(q.tolist())
         np.testing.assert_allclose(np.array(arm.chain.scalar_jacobian(st_)), J, atol=1e-9, rtol=0)
 
@@ -255,3 +258,60 @@ def test_without_numba_the_python_path_serves():
             "print(r.success, bool(b.success[0]), compiled.load() is None,\n"
             "      'numba not importable' in compiled.why_not())")
     assert _python(code, ROBOKIN_COMPILED="1") == "True True True True"
+
+
+def _fk_into_index(cache_dir: Path) -> Path:
+    """Where numba keeps ``_jit.fk_into``'s cache index in ``cache_dir``."""
+    (line,) = [first for name, first in compiled.njit_functions(Path(K.__file__).read_text()) if name == "fk_into"]
+    return cache_dir / f"_jit.fk_into-{line}.py{sys.version_info[0]}{sys.version_info[1]}{sys.abiflags}.nbi"
+
+
+def test_cached_needs_a_fresh_index_for_every_kernel_function(tmp_path: Path):
+    """``auto`` loads only a kernel that is cached whole. Before, one file stood for it (solve_one's index, any
+    version of it): with fk_into's missing, loading compiled fk_into (its explicit signature compiles at
+    import); after an edit, stale indexes counted too. Now every ``@njit`` function needs its index, stamped
+    with its module's SHA-256 and this numba's version."""
+    import numba
+
+    compiled.warm()  # every entry compiled or loaded: the cache is whole
+    assert compiled.all_cached(compiled._cache_dir())
+    for f in compiled._cache_dir().glob("*.nbi"):
+        shutil.copy2(f, tmp_path)
+    assert compiled.all_cached(tmp_path)
+    index = _fk_into_index(tmp_path)
+    whole = index.read_bytes()
+    index.unlink()
+    assert not compiled.all_cached(tmp_path)  # the colleague's hole: solve_one cached, fk_into not
+    digest = hashlib.sha256(Path(K.__file__).read_bytes()).digest()
+    for version, stamp in ((numba.__version__, hashlib.sha256(b"another source").digest()), ("0.1.0", digest)):
+        with open(index, "wb") as f:  # numba's layout: its version, then (source stamp, overloads)
+            pickle.dump(version, f, protocol=-1)
+            f.write(pickle.dumps((stamp, {}), protocol=-1))
+        assert not compiled.all_cached(tmp_path)
+    index.write_bytes(whole)
+    assert compiled.all_cached(tmp_path)
+
+
+def test_auto_mode_does_not_load_a_kernel_cached_in_part(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """With the kernel's cache in a ``NUMBA_CACHE_DIR`` of its own, an ``ik_batch`` of 64 targets loads the kernel
+    in ``auto`` mode; with fk_into's index gone it stays on Python (numba unimported) rather than compile."""
+    compiled.warm()
+    ours = compiled._cache_dir()
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("ROBOKIN_COMPILED", raising=False)
+    cache = compiled._cache_dir()  # where numba looks under NUMBA_CACHE_DIR for this checkout's kernel
+    cache.mkdir()
+    for f in ours.glob("*.nb?"):
+        shutil.copy2(f, cache)
+    code = ("import sys, numpy as np, robokin\nfrom robokin.ik import compiled\n"
+            f"a = robokin.load_arm({str(CONFIGS / 'ur5.yaml')!r})\n"
+            "b = a.ik_batch(np.stack([a.fk(a.ik_seed + 0.1)] * 64))\n"
+            "print(bool(b.success.all()), compiled.loaded() is not None, 'numba' in sys.modules)")
+
+    def run() -> list[str]:
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300,
+                              check=True).stdout.split()
+
+    assert run() == ["True", "True", "True"]
+    _fk_into_index(cache).unlink()
+    assert run() == ["True", "False", "False"]

@@ -139,24 +139,12 @@ def jacobian_into(L, T, axes, origins, J, rows):
                 J[3, j], J[4, j], J[5, j] = 0.0, 0.0, 0.0
 
 
-@njit(cache=True, nogil=True)
-def jacobian(L, modified, B, Tt, q):
-    """Geometric Jacobian (6, n) at ``q``."""
-    n = L.shape[0]
-    T = np.empty((4, 4))
-    axes = np.empty((n, 3))
-    origins = np.empty((n, 3))
-    state(L, modified, B, Tt, q, axes, origins, T)
-    J = np.empty((6, n))
-    jacobian_into(L, T, axes, origins, J, 6)
-    return J
-
-
 @njit(types.boolean(types.float64[::1], _Q_ANY, types.float64[:, ::1]), cache=True, nogil=True)
 def geometric_jacobian_into(P, q, J):
-    """:func:`jacobian` for the chain packed flat in ``P``, into ``J`` (6, n): the linear rows (m/rad for a
-    revolute joint, m/m for a prismatic one), then the angular rows (rad/rad; 0 for a prismatic joint). False,
-    with ``J`` untouched, as :func:`fk_into`; one explicit signature, as it."""
+    """Geometric Jacobian of the tool point in the world frame at ``q``, for the chain packed flat in ``P``,
+    into ``J`` (6, n): the linear rows (m/rad for a revolute joint, m/m for a prismatic one), then the angular
+    rows (rad/rad; 0 for a prismatic joint). False, with ``J`` untouched, as :func:`fk_into`; one explicit
+    signature, as it."""
     n = flat_joints(P, q)
     if n < 0 or J.shape[0] != 6 or J.shape[1] != n:
         return False

@@ -19,7 +19,10 @@ caches the kernel (once per machine and robokin version); so does the first expl
 
 from __future__ import annotations
 
+import hashlib
 import os
+import pickletools
+import sys
 import time
 from pathlib import Path
 from types import ModuleType
@@ -87,15 +90,78 @@ def loaded() -> ModuleType | None:
     return None if _state["mode"] == "0" else _state["kernel"]  # type: ignore[return-value]
 
 
+KERNEL_MODULES = ("_jit", "_jit_closed", "_jit_parallel")
+"""The modules of :mod:`robokin.ik` whose ``@njit`` functions make up the kernel."""
+
+
 def cached() -> bool:
-    """True when this machine holds the kernel's compiled code (numba's on-disk cache), so loading it costs
-    a fraction of a second rather than a compilation (~30 s to minutes on a small shared machine)."""
+    """True when this machine holds the compiled code of every kernel function for the sources as they are
+    (numba's on-disk cache: each function's index there, stamped with its module's SHA-256 and this numba's
+    version), so loading the kernel costs a fraction of a second rather than a compilation (~30 s to minutes
+    on a small shared machine) — ``auto`` mode loads it only then. Never imports numba."""
     if _state.get("cached") is None:
-        dirs = [Path(__file__).parent / "__pycache__"]
-        if os.environ.get("NUMBA_CACHE_DIR"):
-            dirs.append(Path(os.environ["NUMBA_CACHE_DIR"]))
-        _state["cached"] = any(any(d.rglob("_jit.solve_one-*.nbi")) for d in dirs if d.is_dir())
+        _state["cached"] = all_cached(_cache_dir())
     return bool(_state["cached"])
+
+
+def all_cached(cache_dir: Path) -> bool:
+    """True when ``cache_dir`` holds a fresh numba index for every ``@njit`` function of
+    :data:`KERNEL_MODULES`: under the name numba gives it (module, function, first line, Python version)
+    and stamped as numba checks it (the module source's SHA-256, numba's version). Reading only the indexes'
+    stamps keeps numba out; that an index lists a given signature is not checked."""
+    try:
+        from importlib.metadata import version
+
+        numba_version = version("numba")
+    except ImportError:  # importlib.metadata.PackageNotFoundError is an ImportError: no numba, nothing cached
+        return False
+    here = Path(__file__).parent
+    tag = f"py{sys.version_info[0]}{sys.version_info[1]}{getattr(sys, 'abiflags', '')}"
+    for module in KERNEL_MODULES:
+        source = (here / f"{module}.py").read_bytes()
+        digest = hashlib.sha256(source).digest()
+        for name, line in njit_functions(source.decode()):
+            if not _index_fresh(cache_dir / f"{module}.{name}-{line}.{tag}.nbi", digest, numba_version):
+                return False
+    return True
+
+
+def njit_functions(source: str) -> list[tuple[str, int]]:
+    """(name, first line) of every ``@njit`` function in a kernel module's source (the line of its decorator,
+    which is what Python reports as the function's first line and numba puts in its cache file's name)."""
+    out, first = [], 0
+    for i, line in enumerate(source.splitlines(), 1):
+        if line.startswith("@njit"):
+            first = first or i
+        elif first and line.startswith("def "):
+            out.append((line[4:line.index("(")], first))
+            first = 0
+    return out
+
+
+def _index_fresh(path: Path, digest: bytes, numba_version: str) -> bool:
+    """True when the numba index at ``path`` was written by ``numba_version`` for a source whose SHA-256 is
+    ``digest`` (as numba 0.68 writes it: the pickled version, then the pickled ``(stamp, overloads)``, the stamp
+    being that digest; another layout reads as stale). Read opcode by opcode, so no class in it is imported."""
+    try:
+        with open(path, "rb") as f:
+            ops = pickletools.genops(f)
+            if [arg for _, arg, _ in ops if isinstance(arg, str)][:1] != [numba_version]:
+                return False
+            return next((arg for _, arg, _ in pickletools.genops(f) if isinstance(arg, bytes)), None) == digest
+    except (OSError, ValueError, EOFError):
+        return False
+
+
+def _cache_dir() -> Path:
+    """Where numba keeps the kernel's compiled code: under ``NUMBA_CACHE_DIR`` when it is set (in the folder
+    numba names after this package's path), else in ``robokin/ik/__pycache__``. (numba's fall-back for a
+    package folder it cannot write to is not looked at: such a machine counts as not cached.)"""
+    here = os.path.dirname(os.path.abspath(__file__))
+    custom = os.environ.get("NUMBA_CACHE_DIR")
+    if custom:
+        return Path(custom) / f"{os.path.basename(here)}_{hashlib.sha1(here.encode()).hexdigest()}"
+    return Path(here) / "__pycache__"
 
 
 def for_solve() -> ModuleType | None:
@@ -140,9 +206,12 @@ def warm() -> float:
     set_mode("1")
     try:
         half_pi = 1.5707963267948966
-        arms = {  # a spherical-wrist 6R (Puma-like), a waist + planar 4R and a planar 3R: every kernel entry
+        arms = {  # a Puma-like 6R, a spherical-wrist 6R whose first three joints have no closed form, a waist +
+            # planar 4R, a planar 3R; each solved by its closed forms and by LM alone: every kernel entry
             "6R": [(0.0, half_pi, 0.3), (0.4, 0.0, 0.0), (0.0, half_pi, 0.0), (0.0, -half_pi, 0.4),
                    (0.0, half_pi, 0.0), (0.0, 0.0, 0.1)],
+            "6R-wrist": [(0.0, half_pi, 0.3), (0.4, half_pi, 0.0), (0.0, half_pi, 0.1), (0.0, -half_pi, 0.4),
+                         (0.0, half_pi, 0.0), (0.0, 0.0, 0.1)],
             "4R": [(0.0, -half_pi, 0.08), (0.13, 0.0, 0.0), (0.12, 0.0, 0.0), (0.13, 0.0, 0.0)],
             "3R": [(0.15, 0.0, 0.0), (0.2, 0.0, 0.0), (0.1, 0.0, 0.0)],
         }
@@ -155,9 +224,10 @@ def warm() -> float:
             arm.jacobian(arm.ik_seed)
             arm.frames(arm.ik_seed)
             for target in (T, T[:3, 3]):
-                arm.ik(target)
+                for closed_form in (True, False):
+                    arm.ik(target, closed_form=closed_form)
+                    arm.ik_batch(np.stack([target] * 2), threads=1, closed_form=closed_form)
                 arm.ik(target, all_solutions=True, max_searches=2)
-                arm.ik_batch(np.stack([target] * 2), threads=1)
     finally:
         set_mode(before)
     return time.perf_counter() - t0
