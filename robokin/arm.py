@@ -44,6 +44,8 @@ class Arm:
         self.waist_planar = WaistPlanar.detect(self.chain)
         self.spherical_wrist = SphericalWrist.detect(self.chain)
         self._reach_centre, self._reach = self.chain.reach_bound()
+        self._shape_q = (self.dof,)  # what fk / jacobian / frames test before calling the compiled kernel
+        self._packed_flat = self.chain.packed_flat
         # what IK reads on every solve, ready-made (robokin.ik.dispatch, robokin.ik.fast): limits as floats, the
         # seed, the reach centre, the kernel's parameters and packed closed forms once computed
         self._rev = self.chain.revolute.tolist()
@@ -55,8 +57,6 @@ class Arm:
         self._kparams: tuple = ()
         self._wp_packed: np.ndarray | None = None
         self._packed_forms: dict[str, tuple] = {}
-        self._shape_q = (self.dof,)
-        self._packed_flat = self.chain.packed_flat
 
     @cached_property
     def parallel_axes(self) -> ParallelAxes | None:
