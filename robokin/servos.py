@@ -1,9 +1,11 @@
 """The arm's servos as its config describes them: each joint's value ↔ tick mapping, the velocity and
-acceleration limits moves are planned within, and the bus's baud rate and protocol."""
+acceleration limits moves are planned within, the bus's baud rate and protocol, and joint values ↔ ticks of the
+whole arm."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -66,3 +68,17 @@ def bus_settings(spec: ArmSpec) -> tuple[int, int]:
     servos = [j.servo for j in spec.joints if j.servo is not None]
     protocol = spec.bus.protocol or (model(servos[0].model).protocol if servos else 2)
     return spec.bus.baudrate or DEFAULT_BAUDRATE, protocol
+
+
+def joints_from_ticks(mappings: list[JointMapping], ticks: Mapping[int, int]) -> np.ndarray:
+    """Joint values (rad / m) of servo ticks by servo id, in the order of ``mappings``."""
+    return np.array([m.from_ticks(ticks[m.servo_id]) for m in mappings])
+
+
+def goal_ticks(mappings: list[JointMapping], q: np.ndarray, q_start: np.ndarray) -> dict[int, int]:
+    """Joint values (rad / m) → Goal Position ticks by servo id, clamped to the limits widened to include
+    ``q_start`` (a move that starts outside the limits comes inside along its plan, never in one jump)."""
+    out = {}
+    for m, v, v0 in zip(mappings, q, q_start):
+        out[m.servo_id] = m.to_ticks(min(max(v, min(m.lower, v0)), max(m.upper, v0)), clamp=False)
+    return out

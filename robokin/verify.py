@@ -13,8 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drivers.joints import JointMapping
 from robokin.arm import Arm
+from robokin.servos import goal_ticks, joints_from_ticks
 
+SETTLE_TICKS = 2
+"""A joint within this many ticks of its goal has arrived (servos dither by ±1 tick)."""
 SETTLE_TIMEOUT_S = 3.0
 SETTLE_POLL_S = 0.02
 STILL_READS = 3
@@ -38,6 +42,15 @@ def settle(read: Callable[[], np.ndarray], goal: np.ndarray, tol: np.ndarray, *,
             return q
         time.sleep(poll_s)
         q = read()
+
+
+def settle_on_goal(read: Callable[[], np.ndarray], mappings: list[JointMapping], q_goal: np.ndarray,
+                   q_start: np.ndarray, *, interrupted: Callable[[], bool] = lambda: False) -> np.ndarray:
+    """:func:`settle` on the goal as the servos were sent it (``q_goal`` in ticks, clamped as the stream
+    clamps it from ``q_start``), each joint within :data:`SETTLE_TICKS`; returns the last reading (rad / m)."""
+    tol = np.array([SETTLE_TICKS / m.ticks_per_unit for m in mappings])
+    goal = joints_from_ticks(mappings, goal_ticks(mappings, q_goal, q_start))
+    return settle(read, goal, tol, interrupted=interrupted)
 
 
 @dataclass(frozen=True)
