@@ -7,10 +7,6 @@ the ``*_KEYS`` tables below; anything else is refused with a "did you mean".
 
 from __future__ import annotations
 
-import ast
-import difflib
-import math
-import operator
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +29,19 @@ from robokin.spec import (
 )
 from robokin.transforms import pose_from_xyz_rpy
 from robokin.units import AngleUnit, LengthUnit
-from robokin.yaml_lines import LineDict, LineList, load_with_lines
+from robokin.yaml_check import (
+    YamlContext,
+    as_enum,
+    as_integer,
+    as_mapping,
+    as_number,
+    as_string,
+    as_vector,
+    check_keys,
+    line_of,
+    show,
+)
+from robokin.yaml_lines import LineList, load_with_lines
 
 TOP_KEYS = ("name", "description", "source", "calibrated", "units", "convention", "base", "tool", "joints", "bus",
             "calibration", "skin")
@@ -52,179 +60,61 @@ MESH_SUFFIXES = (".stl", ".obj")
 _BAUDRATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)
 
 
-class _Ctx:
-    """Where we are in the file, for error messages."""
-
-    def __init__(self, path: str | None) -> None:
-        self.path = path
-
-    def fail(self, key: str, message: str, line: int | None = None) -> ConfigError:
-        return ConfigError(message, path=self.path, key=key or None, line=line)
-
-
-def _line_of(container: Any, key: Any) -> int | None:
-    lines = getattr(container, "lines", None)
-    if lines and key in lines:
-        return lines[key]
-    return getattr(container, "line", None)
-
-
-def _choices(items: tuple[str, ...] | list[str]) -> str:
-    return ", ".join(items)
-
-
-def _check_keys(ctx: _Ctx, mapping: LineDict, allowed: tuple[str, ...], where: str) -> None:
-    for key in mapping:
-        if key not in allowed:
-            name = f"{where}.{key}" if where else str(key)
-            close = difflib.get_close_matches(str(key), allowed, n=1, cutoff=0.6)
-            hint = f"did you mean {close[0]!r}? " if close else ""
-            raise ctx.fail(name, f"unknown key {key!r}; {hint}valid keys: {_choices(allowed)}",
-                           _line_of(mapping, key))
-
-
-def _as_mapping(ctx: _Ctx, value: Any, key: str, line: int | None) -> LineDict:
-    if not isinstance(value, dict):
-        raise ctx.fail(key, f"expected a mapping (key: value lines), got {_show(value)}", line)
-    return value  # type: ignore[return-value]
-
-
-def _show(value: Any) -> str:
-    if isinstance(value, str):
-        return repr(value)
-    if value is None:
-        return "nothing (null)"
-    return f"{value!r} ({type(value).__name__})"
-
-
-_BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
-           ast.Pow: operator.pow}
-_UNARY = {ast.USub: operator.neg, ast.UAdd: operator.pos}
-
-
-def _eval_expr(text: str) -> float:
-    """Evaluate a tiny arithmetic expression such as ``pi/2`` or ``-0.5*pi`` (numbers, pi, + - * / **)."""
-    def ev(node: ast.AST) -> float:
-        if isinstance(node, ast.Expression):
-            return ev(node.body)
-        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) \
-                and not isinstance(node.value, bool):
-            return float(node.value)
-        if isinstance(node, ast.Name) and node.id == "pi":
-            return math.pi
-        if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
-            return _BINOPS[type(node.op)](ev(node.left), ev(node.right))
-        if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
-            return _UNARY[type(node.op)](ev(node.operand))
-        raise ValueError(text)
-    return ev(ast.parse(text.strip(), mode="eval"))
-
-
-def _number(ctx: _Ctx, value: Any, key: str, line: int | None) -> float:
-    """A finite real number; strings like ``pi/2`` are accepted as arithmetic on numbers and ``pi``."""
-    if isinstance(value, bool) or value is None:
-        raise ctx.fail(key, f"expected a number, got {_show(value)}", line)
-    if isinstance(value, (int, float)):
-        out = float(value)
-    elif isinstance(value, str):
-        try:
-            out = float(_eval_expr(value))
-        except (ValueError, SyntaxError, ZeroDivisionError, OverflowError, TypeError):
-            raise ctx.fail(key, f"expected a number (or arithmetic with pi such as 'pi/2'), "
-                                f"got {_show(value)}", line) from None
-    else:
-        raise ctx.fail(key, f"expected a number, got {_show(value)}", line)
-    if not math.isfinite(out):
-        raise ctx.fail(key, f"expected a finite number, got {value!r}", line)
-    return out
-
-
-def _integer(ctx: _Ctx, value: Any, key: str, line: int | None, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ctx.fail(key, f"expected a whole number from {lo} to {hi}, got {_show(value)}", line)
-    if not lo <= value <= hi:
-        raise ctx.fail(key, f"expected a whole number from {lo} to {hi}, got {value}", line)
-    return value
-
-
-def _string(ctx: _Ctx, value: Any, key: str, line: int | None) -> str:
-    if not isinstance(value, str) or not value.strip():
-        raise ctx.fail(key, f"expected a non-empty text, got {_show(value)}", line)
-    return value
-
-
-def _enum(ctx: _Ctx, enum_type: Any, value: Any, key: str, line: int | None) -> Any:
-    names = [m.value for m in enum_type]
-    if isinstance(value, str):
-        for member in enum_type:
-            if member.value == value.strip().lower():
-                return member
-    close = difflib.get_close_matches(str(value), names, n=1, cutoff=0.5)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
-    raise ctx.fail(key, f"unknown value {_show(value)}; expected one of: {_choices(names)}{hint}", line)
-
-
-def _vector(ctx: _Ctx, value: Any, key: str, line: int | None, n: int) -> list[float]:
-    if not isinstance(value, list) or len(value) != n:
-        raise ctx.fail(key, f"expected a list of {n} numbers, got {_show(value)}", line)
-    return [_number(ctx, v, f"{key}[{i}]", _line_of(value, i) or line) for i, v in enumerate(value)]
-
-
-def _frame(ctx: _Ctx, raw: Any, key: str, line: int | None, m_per: float, rad_per: float) -> np.ndarray:
+def _frame(ctx: YamlContext, raw: Any, key: str, line: int | None, m_per: float, rad_per: float) -> np.ndarray:
     if raw is None:
         return np.eye(4)
-    mapping = _as_mapping(ctx, raw, key, line)
-    _check_keys(ctx, mapping, FRAME_KEYS, key)
+    mapping = as_mapping(ctx, raw, key, line)
+    check_keys(ctx, mapping, FRAME_KEYS, key)
     xyz = [0.0, 0.0, 0.0]
     rpy = [0.0, 0.0, 0.0]
     if "xyz" in mapping:
-        xyz = _vector(ctx, mapping["xyz"], f"{key}.xyz", _line_of(mapping, "xyz"), 3)
+        xyz = as_vector(ctx, mapping["xyz"], f"{key}.xyz", line_of(mapping, "xyz"), 3)
     if "rpy" in mapping:
-        rpy = _vector(ctx, mapping["rpy"], f"{key}.rpy", _line_of(mapping, "rpy"), 3)
+        rpy = as_vector(ctx, mapping["rpy"], f"{key}.rpy", line_of(mapping, "rpy"), 3)
     return pose_from_xyz_rpy(np.array(xyz) * m_per, np.array(rpy) * rad_per)
 
 
-def _servo(ctx: _Ctx, raw: Any, key: str, line: int | None, m_per: float) -> ServoSpec:
-    mapping = _as_mapping(ctx, raw, key, line)
-    _check_keys(ctx, mapping, SERVO_KEYS, key)
+def _servo(ctx: YamlContext, raw: Any, key: str, line: int | None, m_per: float) -> ServoSpec:
+    mapping = as_mapping(ctx, raw, key, line)
+    check_keys(ctx, mapping, SERVO_KEYS, key)
     for required in ("id", "model"):
         if required not in mapping:
             raise ctx.fail(f"{key}.{required}", "missing; a servo needs an id (0-252) and a model "
                                                  "(e.g. XM430-W350)", mapping.line)
-    servo_id = _integer(ctx, mapping["id"], f"{key}.id", _line_of(mapping, "id"), 0, 252)
-    model = _string(ctx, mapping["model"], f"{key}.model", _line_of(mapping, "model")).strip()
+    servo_id = as_integer(ctx, mapping["id"], f"{key}.id", line_of(mapping, "id"), 0, 252)
+    model = as_string(ctx, mapping["model"], f"{key}.model", line_of(mapping, "model")).strip()
     zero_tick = None
     if "zero_tick" in mapping:
-        zero_tick = _integer(ctx, mapping["zero_tick"], f"{key}.zero_tick", _line_of(mapping, "zero_tick"),
+        zero_tick = as_integer(ctx, mapping["zero_tick"], f"{key}.zero_tick", line_of(mapping, "zero_tick"),
                              -(2**31), 2**31 - 1)
     direction = 1
     if "direction" in mapping:
         direction = mapping["direction"]
         if isinstance(direction, bool) or direction not in (1, -1):
-            raise ctx.fail(f"{key}.direction", f"expected 1 or -1, got {_show(direction)}",
-                           _line_of(mapping, "direction"))
+            raise ctx.fail(f"{key}.direction", f"expected 1 or -1, got {show(direction)}",
+                           line_of(mapping, "direction"))
     gear = 1.0
     if "gear_ratio" in mapping:
-        gear = _number(ctx, mapping["gear_ratio"], f"{key}.gear_ratio", _line_of(mapping, "gear_ratio"))
+        gear = as_number(ctx, mapping["gear_ratio"], f"{key}.gear_ratio", line_of(mapping, "gear_ratio"))
         if gear <= 0:
             raise ctx.fail(f"{key}.gear_ratio", f"expected a positive number, got {gear:g}",
-                           _line_of(mapping, "gear_ratio"))
+                           line_of(mapping, "gear_ratio"))
     travel = None
     if "travel_per_rev" in mapping:
-        travel = _number(ctx, mapping["travel_per_rev"], f"{key}.travel_per_rev",
-                         _line_of(mapping, "travel_per_rev")) * m_per
+        travel = as_number(ctx, mapping["travel_per_rev"], f"{key}.travel_per_rev",
+                         line_of(mapping, "travel_per_rev")) * m_per
         if travel <= 0:
             raise ctx.fail(f"{key}.travel_per_rev", "expected a positive length per servo turn, "
                                                     f"got {mapping['travel_per_rev']!r}",
-                           _line_of(mapping, "travel_per_rev"))
+                           line_of(mapping, "travel_per_rev"))
     return ServoSpec(id=servo_id, model=model, zero_tick=zero_tick, direction=int(direction),
                      gear_ratio=gear, travel_per_rev_m=travel)
 
 
-def _joint(ctx: _Ctx, raw: Any, index: int, line: int | None, m_per: float, rad_per: float) -> JointSpec:
+def _joint(ctx: YamlContext, raw: Any, index: int, line: int | None, m_per: float, rad_per: float) -> JointSpec:
     key = f"joints[{index}]"
-    mapping = _as_mapping(ctx, raw, key, line)
-    _check_keys(ctx, mapping, JOINT_KEYS, key)
+    mapping = as_mapping(ctx, raw, key, line)
+    check_keys(ctx, mapping, JOINT_KEYS, key)
 
     def get(name: str, default: Any = None, required: bool = False) -> Any:
         if name not in mapping:
@@ -236,28 +126,28 @@ def _joint(ctx: _Ctx, raw: Any, index: int, line: int | None, m_per: float, rad_
     def num(name: str, factor: float) -> float:
         if name not in mapping:
             return 0.0
-        return _number(ctx, mapping[name], f"{key}.{name}", _line_of(mapping, name)) * factor
+        return as_number(ctx, mapping[name], f"{key}.{name}", line_of(mapping, name)) * factor
 
-    name = _string(ctx, get("name", required=True), f"{key}.name", _line_of(mapping, "name")).strip()
-    jtype = _enum(ctx, JointType, get("type", required=True), f"{key}.type", _line_of(mapping, "type"))
+    name = as_string(ctx, get("name", required=True), f"{key}.name", line_of(mapping, "name")).strip()
+    jtype = as_enum(ctx, JointType, get("type", required=True), f"{key}.type", line_of(mapping, "type"))
     value_factor = rad_per if jtype is JointType.REVOLUTE else m_per
     unit = "angle" if jtype is JointType.REVOLUTE else "length"
     raw_limits = get("limits", required=True)
-    lo, hi = _vector(ctx, raw_limits, f"{key}.limits", _line_of(mapping, "limits"), 2)
+    lo, hi = as_vector(ctx, raw_limits, f"{key}.limits", line_of(mapping, "limits"), 2)
     if not lo < hi:
         raise ctx.fail(f"{key}.limits", f"expected [lower, upper] with lower < upper, got [{lo:g}, {hi:g}]",
-                       _line_of(mapping, "limits"))
+                       line_of(mapping, "limits"))
     servo = None
     if get("servo") is not None:
-        servo = _servo(ctx, mapping["servo"], f"{key}.servo", _line_of(mapping, "servo"), m_per)
+        servo = _servo(ctx, mapping["servo"], f"{key}.servo", line_of(mapping, "servo"), m_per)
     limits_out = {}
     for lim in ("max_velocity", "max_acceleration"):
         if lim in mapping:
-            v = _number(ctx, mapping[lim], f"{key}.{lim}", _line_of(mapping, lim))
+            v = as_number(ctx, mapping[lim], f"{key}.{lim}", line_of(mapping, lim))
             if v <= 0:
                 raise ctx.fail(f"{key}.{lim}", f"expected a positive number ({unit} units per second"
                                                f"{'' if lim == 'max_velocity' else ' squared'}), got {v:g}",
-                               _line_of(mapping, lim))
+                               line_of(mapping, lim))
             limits_out[lim] = v * value_factor
     return JointSpec(
         name=name, type=jtype, a_m=num("a", m_per), alpha_rad=num("alpha", rad_per), d_m=num("d", m_per),
@@ -265,75 +155,75 @@ def _joint(ctx: _Ctx, raw: Any, index: int, line: int | None, m_per: float, rad_
         max_velocity=limits_out.get("max_velocity"), max_acceleration=limits_out.get("max_acceleration"))
 
 
-def _bus(ctx: _Ctx, raw: Any, line: int | None) -> BusSpec:
+def _bus(ctx: YamlContext, raw: Any, line: int | None) -> BusSpec:
     if raw is None:
         return BusSpec()
-    mapping = _as_mapping(ctx, raw, "bus", line)
-    _check_keys(ctx, mapping, BUS_KEYS, "bus")
+    mapping = as_mapping(ctx, raw, "bus", line)
+    check_keys(ctx, mapping, BUS_KEYS, "bus")
     port = None
     if "port" in mapping:
-        port = _string(ctx, mapping["port"], "bus.port", _line_of(mapping, "port"))
+        port = as_string(ctx, mapping["port"], "bus.port", line_of(mapping, "port"))
     baud = None
     if "baudrate" in mapping:
         baud = mapping["baudrate"]
         if isinstance(baud, bool) or baud not in _BAUDRATES:
             raise ctx.fail("bus.baudrate", f"expected one of {', '.join(map(str, _BAUDRATES))}, "
-                                           f"got {_show(baud)}", _line_of(mapping, "baudrate"))
+                                           f"got {show(baud)}", line_of(mapping, "baudrate"))
     protocol = None
     if "protocol" in mapping:
         protocol = mapping["protocol"]
         if isinstance(protocol, bool) or protocol not in (1, 2, 1.0, 2.0):
-            raise ctx.fail("bus.protocol", f"expected 1 or 2, got {_show(protocol)}",
-                           _line_of(mapping, "protocol"))
+            raise ctx.fail("bus.protocol", f"expected 1 or 2, got {show(protocol)}",
+                           line_of(mapping, "protocol"))
         protocol = int(protocol)
     return BusSpec(port=port, baudrate=baud, protocol=protocol)
 
 
-def _calibrated(ctx: _Ctx, raw: Any, line: int | None) -> None:
+def _calibrated(ctx: YamlContext, raw: Any, line: int | None) -> None:
     """The note ``robokin calibrate-kinematics`` leaves; checked, not used by the kinematics."""
     if raw is None:
         return
-    mapping = _as_mapping(ctx, raw, "calibrated", line)
-    _check_keys(ctx, mapping, CALIBRATED_KEYS, "calibrated")
+    mapping = as_mapping(ctx, raw, "calibrated", line)
+    check_keys(ctx, mapping, CALIBRATED_KEYS, "calibrated")
     for key in ("rms_before", "rms_after"):
-        if key in mapping and _number(ctx, mapping[key], f"calibrated.{key}", _line_of(mapping, key)) < 0:
+        if key in mapping and as_number(ctx, mapping[key], f"calibrated.{key}", line_of(mapping, key)) < 0:
             raise ctx.fail(f"calibrated.{key}", f"expected a length >= 0, got {mapping[key]!r}",
-                           _line_of(mapping, key))
+                           line_of(mapping, key))
 
 
-def _pose(ctx: _Ctx, raw: Any, key: str, line: int | None, joints: tuple[JointSpec, ...], m_per: float,
+def _pose(ctx: YamlContext, raw: Any, key: str, line: int | None, joints: tuple[JointSpec, ...], m_per: float,
           rad_per: float) -> CalibrationPose:
-    pose = _as_mapping(ctx, raw, key, line)
-    _check_keys(ctx, pose, POSE_KEYS, key)
+    pose = as_mapping(ctx, raw, key, line)
+    check_keys(ctx, pose, POSE_KEYS, key)
     for required in ("name", "joints"):
         if required not in pose:
             raise ctx.fail(f"{key}.{required}", "missing; a pose needs a name and joints (one value per joint, "
                                                 "config units)", pose.line)
-    name = _string(ctx, pose["name"], f"{key}.name", _line_of(pose, "name")).strip()
-    values = _vector(ctx, pose["joints"], f"{key}.joints", _line_of(pose, "joints"), len(joints))
+    name = as_string(ctx, pose["name"], f"{key}.name", line_of(pose, "name")).strip()
+    values = as_vector(ctx, pose["joints"], f"{key}.joints", line_of(pose, "joints"), len(joints))
     q = []
     for i, (v, j) in enumerate(zip(values, joints)):
         f = rad_per if j.is_revolute else m_per
         lo, hi = j.limits
         if not lo - 1e-12 <= v * f <= hi + 1e-12:
             raise ctx.fail(f"{key}.joints[{i}]", f"{j.name} = {v:g} is outside its limits [{lo / f:g}, {hi / f:g}]",
-                           _line_of(pose, "joints"))
+                           line_of(pose, "joints"))
         q.append(v * f)
-    say = "" if pose.get("say") is None else _string(ctx, pose["say"], f"{key}.say", _line_of(pose, "say"))
+    say = "" if pose.get("say") is None else as_string(ctx, pose["say"], f"{key}.say", line_of(pose, "say"))
     return CalibrationPose(name=name, joints=tuple(q), say=say.strip())
 
 
-def _calibration(ctx: _Ctx, raw: Any, line: int | None, joints: tuple[JointSpec, ...], raw_joints: list,
+def _calibration(ctx: YamlContext, raw: Any, line: int | None, joints: tuple[JointSpec, ...], raw_joints: list,
                  m_per: float, rad_per: float) -> CalibrationSpec:
     """The ``calibration:`` block: ``file`` (relative to the config) and ``poses`` (first: zeros; second, if
     declared: directions, so it must move every joint that does not declare ``servo.direction``)."""
     if raw is None:
         return CalibrationSpec()
-    mapping = _as_mapping(ctx, raw, "calibration", line)
-    _check_keys(ctx, mapping, CALIBRATION_KEYS, "calibration")
+    mapping = as_mapping(ctx, raw, "calibration", line)
+    check_keys(ctx, mapping, CALIBRATION_KEYS, "calibration")
     file = None
     if mapping.get("file") is not None:
-        file = _string(ctx, mapping["file"], "calibration.file", _line_of(mapping, "file")).strip()
+        file = as_string(ctx, mapping["file"], "calibration.file", line_of(mapping, "file")).strip()
         if ctx.path and not Path(file).is_absolute():
             file = str(Path(ctx.path).parent / file)
     raw_poses = mapping.get("poses")
@@ -341,14 +231,14 @@ def _calibration(ctx: _Ctx, raw: Any, line: int | None, joints: tuple[JointSpec,
         return CalibrationSpec(file=file)
     if not isinstance(raw_poses, list) or not 1 <= len(raw_poses) <= 2:
         raise ctx.fail("calibration.poses", "expected a list of 1 or 2 poses ({name, joints, say}; the first "
-                                            f"sets the zeros, the second the directions), got {_show(raw_poses)}",
-                       _line_of(mapping, "poses"))
+                                            f"sets the zeros, the second the directions), got {show(raw_poses)}",
+                       line_of(mapping, "poses"))
     poses: list[CalibrationPose] = []
     for k, raw_pose in enumerate(raw_poses):
-        pose = _pose(ctx, raw_pose, f"calibration.poses[{k}]", _line_of(raw_poses, k), joints, m_per, rad_per)
+        pose = _pose(ctx, raw_pose, f"calibration.poses[{k}]", line_of(raw_poses, k), joints, m_per, rad_per)
         if any(p.name == pose.name for p in poses):
             raise ctx.fail(f"calibration.poses[{k}].name", f"duplicate pose name {pose.name!r}",
-                           _line_of(raw_pose, "name"))
+                           line_of(raw_pose, "name"))
         poses.append(pose)
     if len(poses) == 2:
         for i, j in enumerate(joints):
@@ -361,72 +251,72 @@ def _calibration(ctx: _Ctx, raw: Any, line: int | None, joints: tuple[JointSpec,
                                                               f"{poses[0].name!r}; the direction pose must move "
                                                               f"every joint at least {2 * need / f:g}, or declare "
                                                               f"joints[{i}].servo.direction",
-                               _line_of(raw_poses[1], "joints"))
+                               line_of(raw_poses[1], "joints"))
     return CalibrationSpec(file=file, poses=tuple(poses))
 
 
-def _skin(ctx: _Ctx, raw: Any, line: int | None, m_per: float) -> SkinSpec | None:
+def _skin(ctx: YamlContext, raw: Any, line: int | None, m_per: float) -> SkinSpec | None:
     """``skin: {radius: R, bulge: B, mesh: FILE}``, every key optional; FILE relative to the config's folder."""
     if raw is None:
         return None
-    mapping = _as_mapping(ctx, raw, "skin", line)
-    _check_keys(ctx, mapping, SKIN_KEYS, "skin")
+    mapping = as_mapping(ctx, raw, "skin", line)
+    check_keys(ctx, mapping, SKIN_KEYS, "skin")
     radius = None
     if "radius" in mapping:
-        radius = _number(ctx, mapping["radius"], "skin.radius", _line_of(mapping, "radius"))
+        radius = as_number(ctx, mapping["radius"], "skin.radius", line_of(mapping, "radius"))
         if radius <= 0:
-            raise ctx.fail("skin.radius", f"expected a positive length, got {radius:g}", _line_of(mapping, "radius"))
+            raise ctx.fail("skin.radius", f"expected a positive length, got {radius:g}", line_of(mapping, "radius"))
         radius *= m_per
     bulge = 0.15
     if "bulge" in mapping:
-        bulge = _number(ctx, mapping["bulge"], "skin.bulge", _line_of(mapping, "bulge"))
+        bulge = as_number(ctx, mapping["bulge"], "skin.bulge", line_of(mapping, "bulge"))
         if not 0 <= bulge <= 2:
             raise ctx.fail("skin.bulge", f"expected a number from 0 to 2 (the swell at a full bend), got {bulge:g}",
-                           _line_of(mapping, "bulge"))
+                           line_of(mapping, "bulge"))
     mesh = None
     if "mesh" in mapping:
-        text = _string(ctx, mapping["mesh"], "skin.mesh", _line_of(mapping, "mesh")).strip()
+        text = as_string(ctx, mapping["mesh"], "skin.mesh", line_of(mapping, "mesh")).strip()
         p = Path(text)
         if not p.is_absolute() and ctx.path:
             p = Path(ctx.path).parent / p
         if p.suffix.lower() not in MESH_SUFFIXES:
             raise ctx.fail("skin.mesh", f"{text!r}: expected an STL or OBJ file ({', '.join(MESH_SUFFIXES)})",
-                           _line_of(mapping, "mesh"))
+                           line_of(mapping, "mesh"))
         if not p.is_file():
-            raise ctx.fail("skin.mesh", f"{text!r}: no such file ({p})", _line_of(mapping, "mesh"))
+            raise ctx.fail("skin.mesh", f"{text!r}: no such file ({p})", line_of(mapping, "mesh"))
         mesh = str(p)
     return SkinSpec(radius_m=radius, bulge=bulge, mesh_path=mesh)
 
 
 def parse_arm(data: Any, path: str | None = None) -> ArmSpec:
     """Validate a parsed YAML document (as from :func:`robokin.yaml_lines.load_with_lines`) into a spec."""
-    ctx = _Ctx(path)
-    top = _as_mapping(ctx, data, "", getattr(data, "line", 1))
-    _check_keys(ctx, top, TOP_KEYS, "")
+    ctx = YamlContext(path)
+    top = as_mapping(ctx, data, "", getattr(data, "line", 1))
+    check_keys(ctx, top, TOP_KEYS, "")
     for required in ("name", "joints"):
         if required not in top:
             raise ctx.fail(required, "missing (required); a config needs at least 'name' and 'joints'", 1)
-    name = _string(ctx, top["name"], "name", _line_of(top, "name")).strip()
+    name = as_string(ctx, top["name"], "name", line_of(top, "name")).strip()
 
     length_unit, angle_unit = LengthUnit.M, AngleUnit.DEG
     if top.get("units") is not None:
-        units = _as_mapping(ctx, top["units"], "units", _line_of(top, "units"))
-        _check_keys(ctx, units, UNITS_KEYS, "units")
+        units = as_mapping(ctx, top["units"], "units", line_of(top, "units"))
+        check_keys(ctx, units, UNITS_KEYS, "units")
         if "length" in units:
-            length_unit = _enum(ctx, LengthUnit, units["length"], "units.length", _line_of(units, "length"))
+            length_unit = as_enum(ctx, LengthUnit, units["length"], "units.length", line_of(units, "length"))
         if "angle" in units:
-            angle_unit = _enum(ctx, AngleUnit, units["angle"], "units.angle", _line_of(units, "angle"))
+            angle_unit = as_enum(ctx, AngleUnit, units["angle"], "units.angle", line_of(units, "angle"))
     m_per, rad_per = length_unit.to_si, angle_unit.to_si
 
     convention = Convention.STANDARD
     if "convention" in top:
-        convention = _enum(ctx, Convention, top["convention"], "convention", _line_of(top, "convention"))
+        convention = as_enum(ctx, Convention, top["convention"], "convention", line_of(top, "convention"))
 
     raw_joints = top["joints"]
     if not isinstance(raw_joints, list) or not raw_joints:
-        raise ctx.fail("joints", f"expected a non-empty list of joints, got {_show(raw_joints)}",
-                       _line_of(top, "joints"))
-    joints = tuple(_joint(ctx, j, i, _line_of(raw_joints, i), m_per, rad_per)
+        raise ctx.fail("joints", f"expected a non-empty list of joints, got {show(raw_joints)}",
+                       line_of(top, "joints"))
+    joints = tuple(_joint(ctx, j, i, line_of(raw_joints, i), m_per, rad_per)
                    for i, j in enumerate(raw_joints))
 
     seen_names: dict[str, int] = {}
@@ -435,21 +325,21 @@ def parse_arm(data: Any, path: str | None = None) -> ArmSpec:
         if joint.name in seen_names:
             raise ctx.fail(f"joints[{i}].name", f"duplicate joint name {joint.name!r} "
                                                 f"(also joints[{seen_names[joint.name]}])",
-                           _line_of(raw_joints[i], "name"))
+                           line_of(raw_joints[i], "name"))
         seen_names[joint.name] = i
         if joint.servo is not None:
             if joint.servo.id in seen_ids:
                 raise ctx.fail(f"joints[{i}].servo.id", f"duplicate servo id {joint.servo.id} "
                                                         f"(also joints[{seen_ids[joint.servo.id]}])",
-                               _line_of(raw_joints[i], "servo"))
+                               line_of(raw_joints[i], "servo"))
             seen_ids[joint.servo.id] = i
 
-    T_world_base = _frame(ctx, top.get("base"), "base", _line_of(top, "base"), m_per, rad_per)
-    T_flange_tool = _frame(ctx, top.get("tool"), "tool", _line_of(top, "tool"), m_per, rad_per)
-    bus = _bus(ctx, top.get("bus"), _line_of(top, "bus"))
-    skin = _skin(ctx, top.get("skin"), _line_of(top, "skin"), m_per)
-    _calibrated(ctx, top.get("calibrated"), _line_of(top, "calibrated"))
-    calibration = _calibration(ctx, top.get("calibration"), _line_of(top, "calibration"), joints, raw_joints,
+    T_world_base = _frame(ctx, top.get("base"), "base", line_of(top, "base"), m_per, rad_per)
+    T_flange_tool = _frame(ctx, top.get("tool"), "tool", line_of(top, "tool"), m_per, rad_per)
+    bus = _bus(ctx, top.get("bus"), line_of(top, "bus"))
+    skin = _skin(ctx, top.get("skin"), line_of(top, "skin"), m_per)
+    _calibrated(ctx, top.get("calibrated"), line_of(top, "calibrated"))
+    calibration = _calibration(ctx, top.get("calibration"), line_of(top, "calibration"), joints, raw_joints,
                                m_per, rad_per)
     source = top.get("source")
     description = top.get("description")

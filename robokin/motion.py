@@ -29,9 +29,9 @@ import yaml
 
 from robokin.arm import Arm
 from robokin.atomic import write_text_atomic
-from robokin.config import _as_mapping, _check_keys, _Ctx, _enum, _line_of, _number, _show, _string
 from robokin.errors import ConfigError
 from robokin.units import AngleUnit, LengthUnit
+from robokin.yaml_check import YamlContext, as_enum, as_mapping, as_number, as_string, check_keys, line_of, show
 from robokin.yaml_lines import load_with_lines
 
 TOP_KEYS = ("arm", "units", "keyframes", "rate_hz", "samples")
@@ -152,18 +152,18 @@ class Motion:
         return self.samples_t.copy(), self.samples_joints * self.joint_factors(arm)
 
 
-class _MotionCtx(_Ctx):
-    """The config reader's helpers (numbers, keys, enums) raising :class:`MotionFileError`."""
+class _MotionCtx(YamlContext):
+    """The YAML checkers of :mod:`robokin.yaml_check` (numbers, keys, enums) raising :class:`MotionFileError`."""
 
     def fail(self, key: str, message: str, line: int | None = None) -> MotionFileError:
         return MotionFileError(message, path=self.path, key=key or None, line=line)
 
 
-def _fail(ctx: _Ctx, key: str, message: str, line: int | None = None) -> ConfigError:
+def _fail(ctx: YamlContext, key: str, message: str, line: int | None = None) -> ConfigError:
     return ctx.fail(key, message, line)
 
 
-def _check_q(ctx: _Ctx, arm: Arm, raw: np.ndarray, f: np.ndarray, key: str, line: int | None) -> None:
+def _check_q(ctx: YamlContext, arm: Arm, raw: np.ndarray, f: np.ndarray, key: str, line: int | None) -> None:
     """Joint values ``raw`` in file units (``f``: to SI) of the right count, inside the limits."""
     if len(raw) != arm.dof:
         raise _fail(ctx, key, f"expected {arm.dof} values ({', '.join(arm.joint_names)}), got {len(raw)}", line)
@@ -176,107 +176,107 @@ def _check_q(ctx: _Ctx, arm: Arm, raw: np.ndarray, f: np.ndarray, key: str, line
 
 
 # ---------------------------------------------------------------------------------------------- reading
-def _floats(ctx: _Ctx, value: Any, key: str, line: int | None, n: int | None = None) -> tuple[float, ...]:
+def _floats(ctx: YamlContext, value: Any, key: str, line: int | None, n: int | None = None) -> tuple[float, ...]:
     if not isinstance(value, list) or not value or (n is not None and len(value) != n):
         want = f"a list of {n} numbers" if n else "a non-empty list of numbers"
-        raise _fail(ctx, key, f"expected {want}, got {_show(value)}", line)
-    return tuple(_number(ctx, v, f"{key}[{i}]", _line_of(value, i) or line) for i, v in enumerate(value))
+        raise _fail(ctx, key, f"expected {want}, got {show(value)}", line)
+    return tuple(as_number(ctx, v, f"{key}[{i}]", line_of(value, i) or line) for i, v in enumerate(value))
 
 
-def _seconds(ctx: _Ctx, mapping: Any, key: str, where: str) -> float | None:
+def _seconds(ctx: YamlContext, mapping: Any, key: str, where: str) -> float | None:
     if key not in mapping:
         return None
-    v = _number(ctx, mapping[key], f"{where}.{key}", _line_of(mapping, key))
+    v = as_number(ctx, mapping[key], f"{where}.{key}", line_of(mapping, key))
     if v < 0:
-        raise _fail(ctx, f"{where}.{key}", f"expected seconds >= 0, got {v:g}", _line_of(mapping, key))
+        raise _fail(ctx, f"{where}.{key}", f"expected seconds >= 0, got {v:g}", line_of(mapping, key))
     return v
 
 
-def _keyframe(ctx: _Ctx, raw: Any, i: int, line: int | None) -> Keyframe:
+def _keyframe(ctx: YamlContext, raw: Any, i: int, line: int | None) -> Keyframe:
     where = f"keyframes[{i}]"
-    m = _as_mapping(ctx, raw, where, line)
-    _check_keys(ctx, m, KEYFRAME_KEYS, where)
+    m = as_mapping(ctx, raw, where, line)
+    check_keys(ctx, m, KEYFRAME_KEYS, where)
     line = getattr(m, "line", line)
     if "name" not in m:
         raise _fail(ctx, f"{where}.name", "missing (required); every keyframe has a name", line)
-    name = _string(ctx, m["name"] if isinstance(m["name"], str) else str(m["name"]), f"{where}.name",
-                   _line_of(m, "name")).strip()
+    name = as_string(ctx, m["name"] if isinstance(m["name"], str) else str(m["name"]), f"{where}.name",
+                   line_of(m, "name")).strip()
     if ("joints" in m) == ("xyz" in m):
         raise _fail(ctx, where, "give either joints: [...] (one value per joint) or xyz: [x, y, z] "
                                       "(a tool point)", line)
     if "rpy" in m and "xyz" not in m:
-        raise _fail(ctx, f"{where}.rpy", "rpy goes with xyz (a tool pose)", _line_of(m, "rpy"))
-    joints = _floats(ctx, m["joints"], f"{where}.joints", _line_of(m, "joints")) if "joints" in m else None
-    xyz = _floats(ctx, m["xyz"], f"{where}.xyz", _line_of(m, "xyz"), 3) if "xyz" in m else None
-    rpy = _floats(ctx, m["rpy"], f"{where}.rpy", _line_of(m, "rpy"), 3) if "rpy" in m else None
+        raise _fail(ctx, f"{where}.rpy", "rpy goes with xyz (a tool pose)", line_of(m, "rpy"))
+    joints = _floats(ctx, m["joints"], f"{where}.joints", line_of(m, "joints")) if "joints" in m else None
+    xyz = _floats(ctx, m["xyz"], f"{where}.xyz", line_of(m, "xyz"), 3) if "xyz" in m else None
+    rpy = _floats(ctx, m["rpy"], f"{where}.rpy", line_of(m, "rpy"), 3) if "rpy" in m else None
     return Keyframe(name=name, joints=joints, xyz=xyz, rpy=rpy,  # type: ignore[arg-type]
                     t=_seconds(ctx, m, "t", where), hold=_seconds(ctx, m, "hold", where) or 0.0, line=line)
 
 
-def _samples(ctx: _Ctx, raw: Any, line: int | None) -> tuple[np.ndarray, np.ndarray]:
-    m = _as_mapping(ctx, raw, "samples", line)
-    _check_keys(ctx, m, SAMPLES_KEYS, "samples")
+def _samples(ctx: YamlContext, raw: Any, line: int | None) -> tuple[np.ndarray, np.ndarray]:
+    m = as_mapping(ctx, raw, "samples", line)
+    check_keys(ctx, m, SAMPLES_KEYS, "samples")
     for k in SAMPLES_KEYS:
         if k not in m:
             raise _fail(ctx, f"samples.{k}", "missing; samples need t: [...] and joints: [[...], ...]",
                               getattr(m, "line", line))
-    t = np.array(_floats(ctx, m["t"], "samples.t", _line_of(m, "t")))
+    t = np.array(_floats(ctx, m["t"], "samples.t", line_of(m, "t")))
     rows = m["joints"]
     if not isinstance(rows, list) or len(rows) != len(t):
-        raise _fail(ctx, "samples.joints", f"expected {len(t)} rows (one per t), got {_show(rows)}"
+        raise _fail(ctx, "samples.joints", f"expected {len(t)} rows (one per t), got {show(rows)}"
                           if not isinstance(rows, list) else f"expected {len(t)} rows (one per t), got {len(rows)}",
-                          _line_of(m, "joints"))
-    q = [_floats(ctx, r, f"samples.joints[{i}]", _line_of(rows, i)) for i, r in enumerate(rows)]
+                          line_of(m, "joints"))
+    q = [_floats(ctx, r, f"samples.joints[{i}]", line_of(rows, i)) for i, r in enumerate(rows)]
     if len({len(r) for r in q}) > 1:
         i = next(i for i, r in enumerate(q) if len(r) != len(q[0]))
         raise _fail(ctx, f"samples.joints[{i}]", f"expected {len(q[0])} values like the first row, "
-                                                       f"got {len(q[i])}", _line_of(rows, i))
+                                                       f"got {len(q[i])}", line_of(rows, i))
     bad = np.flatnonzero(np.diff(t) <= 0)
     if len(bad):
         i = int(bad[0]) + 1
         raise _fail(ctx, f"samples.t[{i}]", f"times must increase, got {t[i]:g} after {t[i - 1]:g}",
-                          _line_of(m, "t"))
+                          line_of(m, "t"))
     return t, np.array(q, dtype=float).reshape(len(t), -1)
 
 
 def parse_motion(data: Any, path: str | None = None) -> Motion:
     """Validate a parsed YAML document (from :func:`robokin.yaml_lines.load_with_lines`) into a :class:`Motion`."""
     ctx = _MotionCtx(path)
-    top = _as_mapping(ctx, data, "", getattr(data, "line", 1))
-    _check_keys(ctx, top, TOP_KEYS, "")
+    top = as_mapping(ctx, data, "", getattr(data, "line", 1))
+    check_keys(ctx, top, TOP_KEYS, "")
     if "arm" not in top:
         raise _fail(ctx, "arm", "missing (required): the name of the arm config the motion is for", 1)
-    arm = _string(ctx, str(top["arm"]) if top["arm"] is not None else None, "arm", _line_of(top, "arm")).strip()
+    arm = as_string(ctx, str(top["arm"]) if top["arm"] is not None else None, "arm", line_of(top, "arm")).strip()
     length, angle = LengthUnit.M, AngleUnit.DEG
     if top.get("units") is not None:
-        units = _as_mapping(ctx, top["units"], "units", _line_of(top, "units"))
-        _check_keys(ctx, units, UNITS_KEYS, "units")
+        units = as_mapping(ctx, top["units"], "units", line_of(top, "units"))
+        check_keys(ctx, units, UNITS_KEYS, "units")
         if "length" in units:
-            length = _enum(ctx, LengthUnit, units["length"], "units.length", _line_of(units, "length"))
+            length = as_enum(ctx, LengthUnit, units["length"], "units.length", line_of(units, "length"))
         if "angle" in units:
-            angle = _enum(ctx, AngleUnit, units["angle"], "units.angle", _line_of(units, "angle"))
+            angle = as_enum(ctx, AngleUnit, units["angle"], "units.angle", line_of(units, "angle"))
     raw_k = top.get("keyframes") or []
     if not isinstance(raw_k, list):
-        raise _fail(ctx, "keyframes", f"expected a list of keyframes, got {_show(raw_k)}",
-                          _line_of(top, "keyframes"))
-    keyframes = tuple(_keyframe(ctx, k, i, _line_of(raw_k, i)) for i, k in enumerate(raw_k))
+        raise _fail(ctx, "keyframes", f"expected a list of keyframes, got {show(raw_k)}",
+                          line_of(top, "keyframes"))
+    keyframes = tuple(_keyframe(ctx, k, i, line_of(raw_k, i)) for i, k in enumerate(raw_k))
     _check_keyframes(ctx, keyframes)
     rate = None
     if "rate_hz" in top:
-        rate = _number(ctx, top["rate_hz"], "rate_hz", _line_of(top, "rate_hz"))
+        rate = as_number(ctx, top["rate_hz"], "rate_hz", line_of(top, "rate_hz"))
         if rate <= 0:
-            raise _fail(ctx, "rate_hz", f"expected a positive rate, got {rate:g}", _line_of(top, "rate_hz"))
+            raise _fail(ctx, "rate_hz", f"expected a positive rate, got {rate:g}", line_of(top, "rate_hz"))
     t, q = np.zeros(0), np.zeros((0, 0))
     if top.get("samples") is not None:
-        t, q = _samples(ctx, top["samples"], _line_of(top, "samples"))
+        t, q = _samples(ctx, top["samples"], line_of(top, "samples"))
     if not keyframes and len(t) < 2:
         raise _fail(ctx, "keyframes", "the motion has no keyframes (and no capture of two samples or more)",
-                          _line_of(top, "keyframes") or 1)
+                          line_of(top, "keyframes") or 1)
     return Motion(arm=arm, length_unit=length, angle_unit=angle, keyframes=keyframes, rate_hz=rate, samples_t=t,
                   samples_joints=q, path=path)
 
 
-def _check_keyframes(ctx: _Ctx, keyframes: tuple[Keyframe, ...]) -> None:
+def _check_keyframes(ctx: YamlContext, keyframes: tuple[Keyframe, ...]) -> None:
     seen: dict[str, int] = {}
     last_t: tuple[int, float] | None = None
     for i, k in enumerate(keyframes):
