@@ -42,6 +42,11 @@ _PKT_ID, _PKT_ERROR = 4, 8
 """Where a Protocol 2.0 status packet (as the SDK's rxPacket returns it) holds its id and error byte; the
 data follows the error byte."""
 
+P2_ALERT = 0x80
+"""The alert bit of a Protocol 2.0 status packet's error byte: the servo latched a hardware error."""
+P1_ALARMS = 0x01 | 0x04 | 0x20
+"""Protocol 1.0 error bits that drop torque: input voltage, overheating, overload."""
+
 SCAN_BAUDRATES = (1_000_000, 57600, 115200, 2_000_000, 3_000_000, 4_000_000, 9600)
 """Baud rates ``scan(all_baudrates=True)`` tries, most common first (4.5 Mbps: not settable via the SDK)."""
 
@@ -156,11 +161,11 @@ class DynamixelBus:
             return
         if self.protocol == 1:
             names = [n for bit, n in P1_ERRORS.items() if error & (1 << bit)]
-            if error & 0x20 or error & 0x04 or error & 0x01:
+            if error & P1_ALARMS:
                 raise HardwareAlertError(f"{where}: hardware alarm ({', '.join(names)}); power-cycle or reset "
                                          f"the servo", servo_id, error, names)
             raise StatusError(f"{where}: {', '.join(names)} error ({what})", servo_id, error, register)
-        if error & 0x80:
+        if error & P2_ALERT:
             status = self._hardware_error_status(servo_id)
             conditions = decode_hardware_error(status) if status is not None else []
             detail = ", ".join(conditions) if conditions else "Hardware Error Status unreadable"
@@ -293,6 +298,29 @@ class DynamixelBus:
             return _signed(value, spec.size) if spec.signed else value
 
         return self._retry(once, retries=retries)
+
+    def read_through_alarm(self, servo_id: int, register: Register | str) -> tuple[int, list[str]]:
+        """(raw value, alarm conditions) of one register, read even while the servo is in alarm: a servo that
+        latched a hardware error sets the alert bit (Protocol 2.0: condition ``"alert"``) or its alarm bits
+        (Protocol 1.0: their names) in every status packet, with valid data, which :meth:`read` turns into a
+        :class:`HardwareAlertError`. The value is as the SDK returns it (unsigned); any other error raises as
+        :meth:`read` does. For a diagnosis, not a control loop."""
+        spec = self._spec(servo_id, register)
+        port = self._require()
+        reader = {1: self._ph.read1ByteTxRx, 2: self._ph.read2ByteTxRx, 4: self._ph.read4ByteTxRx}[spec.size]
+
+        def once() -> tuple[int, int]:
+            value, result, error = reader(port, servo_id, spec.address)
+            alarm = error & (P2_ALERT if self.protocol == 2 else P1_ALARMS)
+            self._check(result, error & ~alarm, servo_id, "read", spec.register.value)
+            return value, alarm
+
+        value, alarm = self._retry(once)
+        if self.protocol == 1:
+            conditions = [name for bit, name in P1_ERRORS.items() if alarm & (1 << bit)]
+        else:
+            conditions = ["alert"] if alarm else []
+        return value, conditions
 
     def read_si(self, servo_id: int, register: Register | str) -> float:
         """A register in SI units (``raw · unit_si``; see the register's ``unit``)."""

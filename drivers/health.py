@@ -3,7 +3,8 @@
 A servo that latched a hardware error (overload, overheating, …) sets the alert bit (Protocol 2.0) or its alarm
 bits (Protocol 1.0) in every status packet it sends, with valid data; :meth:`DynamixelBus.read` turns that into
 a :class:`HardwareAlertError` and drops the data, which is right for a control loop and wrong for a diagnosis.
-:class:`DiagnosticBus` reads through the alarm and reports it.
+:meth:`DynamixelBus.read_through_alarm` reads through the alarm and reports it; :class:`DiagnosticBus` reads
+every health register that way.
 """
 
 from __future__ import annotations
@@ -12,10 +13,7 @@ from dataclasses import dataclass, field
 
 from drivers.bus import DynamixelBus
 from drivers.control_table import MODELS_BY_NUMBER, Register
-from drivers.errors import P1_ERRORS, CommunicationError, decode_hardware_error
-
-P2_ALERT = 0x80
-P1_ALARMS = 0x01 | 0x04 | 0x20  # input voltage, overheating, overload: the alarms that drop torque
+from drivers.errors import CommunicationError, decode_hardware_error
 
 
 @dataclass(frozen=True)
@@ -41,26 +39,7 @@ class ServoHealth:
 
 
 class DiagnosticBus(DynamixelBus):
-    """A :class:`DynamixelBus` that can also read a register while the servo is in alarm."""
-
-    def read_through_alarm(self, servo_id: int, register: Register | str) -> tuple[int, list[str]]:
-        """(raw value, alarm conditions) of one register. Any other error raises as :meth:`read` does."""
-        spec = self._spec(servo_id, register)
-        port = self._require()
-        reader = {1: self._ph.read1ByteTxRx, 2: self._ph.read2ByteTxRx, 4: self._ph.read4ByteTxRx}[spec.size]
-
-        def once() -> tuple[int, int]:
-            value, result, error = reader(port, servo_id, spec.address)
-            alarm = error & (P2_ALERT if self.protocol == 2 else P1_ALARMS)
-            self._check(result, error & ~alarm, servo_id, "read", spec.register.value)
-            return value, alarm
-
-        value, alarm = self._retry(once)
-        if self.protocol == 1:
-            conditions = [name for bit, name in P1_ERRORS.items() if alarm & (1 << bit)]
-        else:
-            conditions = ["alert"] if alarm else []
-        return value, conditions
+    """A :class:`DynamixelBus` that reads a servo's health registers (through an alarm)."""
 
     def health(self, servo_id: int, model_number: int, firmware: int | None = None) -> ServoHealth:
         """Every health register the model has, read one by one (a diagnosis, not a control loop)."""
