@@ -82,8 +82,8 @@ class Units:
             if not lo - 1e-12 <= v <= hi + 1e-12:
                 f = self.rad_per if j.is_revolute else self.m_per
                 unit = self.joint_unit(i)
-                raise CliError(f"{what}: {j.name} = {_g(v / f)} {unit} is outside its limits "
-                               f"[{_g(lo / f)}, {_g(hi / f)}] {unit}")
+                raise CliError(f"{what}: {j.name} = {fmt_number(v / f)} {unit} is outside its limits "
+                               f"[{fmt_number(lo / f)}, {fmt_number(hi / f)}] {unit}")
         return q_si
 
     def len_out(self, v_m: float) -> float:
@@ -99,7 +99,8 @@ def _r(v: float, digits: int = 9) -> float:
     return 0.0 if out == 0 else out
 
 
-def _finite(name: str, values: Sequence[float]) -> None:
+def check_finite(name: str, values: Sequence[float]) -> None:
+    """Refuse (:class:`CliError`) a non-finite value among the ``name`` argument's ``values``."""
     for v in values:
         if not math.isfinite(v):
             raise CliError(f"{name}: values must be finite numbers, got {v}")
@@ -109,7 +110,7 @@ def _emit_json(obj: Any) -> None:
     sys.stdout.write(json.dumps(obj, indent=2) + "\n")
 
 
-def _g(v: float) -> str:
+def fmt_number(v: float) -> str:
     """A number for people: 6 significant digits, no float noise (-7.8e-15 prints as 0)."""
     return f"{_r(v, 9):.6g}"
 
@@ -164,11 +165,12 @@ def cmd_check(args: argparse.Namespace) -> int:
         unit = u.joint_unit(i)
         lim = [v / (u.rad_per if j.is_revolute else u.m_per) for v in j.limits]
         servo = "-" if j.servo is None else f"id {j.servo.id} {j.servo.model}"
-        table.add_row(str(i + 1), j.name, j.type.value, _g(j.a_m / u.m_per),
-                      _g(j.alpha_rad / u.rad_per), _g(j.d_m / u.m_per),
-                      _g(j.theta_rad / u.rad_per), f"[{_g(lim[0])}, {_g(lim[1])}] {unit}", servo)
+        table.add_row(str(i + 1), j.name, j.type.value, fmt_number(j.a_m / u.m_per),
+                      fmt_number(j.alpha_rad / u.rad_per), fmt_number(j.d_m / u.m_per),
+                      fmt_number(j.theta_rad / u.rad_per),
+                      f"[{fmt_number(lim[0])}, {fmt_number(lim[1])}] {unit}", servo)
     con.print(table)
-    con.print(f"reach: {_g(arm.reach_m / u.m_per)} {u.length.value} from the first joint at "
+    con.print(f"reach: {fmt_number(arm.reach_m / u.m_per)} {u.length.value} from the first joint at "
               f"[{', '.join(f'{v / u.m_per:.6g}' for v in centre)}] {u.length.value} (an upper bound)")
     con.print(f"closed-form IK: {closed}")
     if spec.bus.port or spec.bus.baudrate or spec.bus.protocol:
@@ -187,7 +189,7 @@ def _pose_json(u: Units, T: np.ndarray) -> dict[str, Any]:
 def cmd_fk(args: argparse.Namespace) -> int:
     arm = load_arm(args.config)
     u = Units(arm)
-    _finite("joint values", args.joints)
+    check_finite("joint values", args.joints)
     q = u.q_in(args.joints, "joint values")
     if not args.ignore_limits:
         u.check_limits(q, "joint values")
@@ -201,8 +203,8 @@ def cmd_fk(args: argparse.Namespace) -> int:
         _emit_json(out)
         return EXIT_OK
     con = console()
-    pos = ", ".join(_g(v / u.m_per) for v in T[:3, 3])
-    rpy = ", ".join(_g(v / u.rad_per) for v in rpy_from_rotation(T[:3, :3]))
+    pos = ", ".join(fmt_number(v / u.m_per) for v in T[:3, 3])
+    rpy = ", ".join(fmt_number(v / u.rad_per) for v in rpy_from_rotation(T[:3, :3]))
     con.print(f"tool position: [{pos}] {u.length.value}")
     con.print(f"tool rpy:      [{rpy}] {u.angle.value}")
     table = Table(title="frames (world)", title_justify="left")
@@ -211,7 +213,7 @@ def cmd_fk(args: argparse.Namespace) -> int:
         table.add_column(col, justify="left" if col == "frame" else "right")
     for name, Fi in zip(arm.frame_names(), F):
         rp = rpy_from_rotation(Fi[:3, :3]) / u.rad_per
-        table.add_row(name, *(_g(v / u.m_per) for v in Fi[:3, 3]), *(_g(v) for v in rp))
+        table.add_row(name, *(fmt_number(v / u.m_per) for v in Fi[:3, 3]), *(fmt_number(v) for v in rp))
     con.print(table)
     return EXIT_OK
 
@@ -225,15 +227,15 @@ def cmd_ik(args: argparse.Namespace) -> int:
     arm = load_arm(args.config)
     u = Units(arm)
     xyz = [args.x, args.y, args.z]
-    _finite("target", xyz)
+    check_finite("target", xyz)
     p_m = np.array(xyz) * u.m_per
     target: np.ndarray = p_m
     if args.rpy is not None:
-        _finite("--rpy", args.rpy)
+        check_finite("--rpy", args.rpy)
         target = pose_from_xyz_rpy(p_m, np.array(args.rpy) * u.rad_per)
     q0 = None
     if args.seed is not None:
-        _finite("--seed", args.seed)
+        check_finite("--seed", args.seed)
         q0 = u.check_limits(u.q_in(args.seed, "--seed"), "--seed")
     overrides: dict[str, Any] = {"solver": Solver(args.solver), "timeout_s": args.timeout}
     if args.tol is not None:
@@ -270,12 +272,12 @@ def cmd_ik(args: argparse.Namespace) -> int:
         err += f", orientation error {res.orientation_error / u.rad_per:.3g} {u.angle.value}"
     con.print(f"{arm.name}: solved ({res.method}, {res.iterations} iterations, position error {err})")
     for i, (name, v) in enumerate(zip(arm.joint_names, out["joints"])):
-        con.print(f"  {name:<16} {_g(v):>12} {u.joint_unit(i)}")
-    con.print(f"tool at [{', '.join(_g(v) for v in out['position'])}] {u.length.value}")
+        con.print(f"  {name:<16} {fmt_number(v):>12} {u.joint_unit(i)}")
+    con.print(f"tool at [{', '.join(fmt_number(v) for v in out['position'])}] {u.length.value}")
     if args.all:
         con.print(f"{len(res.solutions)} distinct solution(s), nearest the seed first:")
         for s in out["solutions"]:
-            con.print("  [" + ", ".join(_g(v) for v in s) + "]")
+            con.print("  [" + ", ".join(fmt_number(v) for v in s) + "]")
     return EXIT_OK
 
 

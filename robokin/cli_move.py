@@ -41,7 +41,9 @@ def _r(v: float) -> float:
     return 0.0 if out == 0 else out
 
 
-def _session(args: argparse.Namespace) -> ArmSession:
+def open_session(args: argparse.Namespace) -> ArmSession:
+    """The session a verb's arguments name (see :func:`add_session_args`): a served arm (--remote), the
+    in-process simulator (--sim) or the port; bad combinations raise :class:`MoveCliError` (exit 2)."""
     if args.sim and args.port:
         raise MoveCliError("give either --port PATH or --sim, not both", 2)
     if getattr(args, "remote", None) or getattr(args, "connect", None):
@@ -61,7 +63,7 @@ def _session(args: argparse.Namespace) -> ArmSession:
     return session
 
 
-def _say_setup(args: argparse.Namespace, session: ArmSession) -> None:
+def say_setup(args: argparse.Namespace, session: ArmSession) -> None:
     """One stderr line of what the connect-time check set up and noticed (not with --json)."""
     report = session.check_report
     if report is None or args.json or not (report.changed or report.notes):
@@ -93,7 +95,8 @@ def _where(session: ArmSession, q: np.ndarray) -> str:
     return f"[{', '.join(f'{v:.4g}' for v in p)}] {lu}"
 
 
-def _progress(enabled: bool):
+def progress_bar(enabled: bool):
+    """(a rich Progress to enter, a callback for the fraction done), or (None, None) when not ``enabled``."""
     if not enabled:
         return None, None
     prog = Progress(TextColumn("moving"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"), TimeElapsedColumn(),
@@ -112,8 +115,8 @@ def _print_joints(con: Any, session: ArmSession, joints_cfg: list[float]) -> Non
 def _run_motion(args: argparse.Namespace, session: ArmSession, verb: str, motion: Any) -> int:
     """Run ``motion(progress_callback) -> MoveReport`` with a progress bar on a terminal; Ctrl-C → 130 with
     where the arm holds; a stop mid-move → one-line error; else the report."""
-    _say_setup(args, session)
-    prog, cb = _progress(not args.json and sys.stderr.isatty())
+    say_setup(args, session)
+    prog, cb = progress_bar(not args.json and sys.stderr.isatty())
     try:
         if prog:
             prog.start()
@@ -191,7 +194,7 @@ def cmd_move(args: argparse.Namespace) -> int:
         if not all(math.isfinite(v) for v in values):
             raise MoveCliError(f"{name}: values must be finite numbers", 2)
     _check_pace(args, ("speed", "duration", "rate", "tolerance"))
-    with _session(args) as session:
+    with open_session(args) as session:
         m_per, rad_per, _, _ = _units(session)
         _default_tolerance(args, m_per)
         p = np.array([args.x, args.y, args.z]) * m_per
@@ -217,13 +220,13 @@ def pose_result(session: ArmSession, q: np.ndarray) -> dict[str, Any]:
 
 
 def cmd_pose(args: argparse.Namespace) -> int:
-    with _session(args) as session:
+    with open_session(args) as session:
         out = pose_result(session, session.read_joints())
         lu = out["units"]["length"]
         if args.json:
             sys.stdout.write(json.dumps(out, indent=2) + "\n")
             return 0
-        _say_setup(args, session)
+        say_setup(args, session)
         con = console()
         con.print(f"{session.arm.name}: tool at [{', '.join(f'{v:.4g}' for v in out['position'])}] {lu}")
         _print_joints(con, session, out["joints"])
@@ -232,7 +235,7 @@ def cmd_pose(args: argparse.Namespace) -> int:
 
 def cmd_home(args: argparse.Namespace) -> int:
     _check_pace(args, ("duration", "rate", "tolerance"))
-    with _session(args) as session:
+    with open_session(args) as session:
         m_per = session.arm.spec.length_unit.to_si
         _default_tolerance(args, m_per)
         return _run_motion(args, session, "home", lambda cb: session.move_joints(
@@ -241,12 +244,12 @@ def cmd_home(args: argparse.Namespace) -> int:
 
 
 def cmd_torque(args: argparse.Namespace) -> int:
-    with _session(args) as session:
+    with open_session(args) as session:
         on = args.state == "on"
         if not on:
             print("robokin torque: torque off — a raised arm will fall; support it", file=sys.stderr)
         session.torque(on)
-        _say_setup(args, session)
+        say_setup(args, session)
         if args.json:
             sys.stdout.write(json.dumps({"torque": on, "ids": session.ids}) + "\n")
         else:
@@ -276,7 +279,9 @@ def add_sim_mounting_arg(p: argparse.ArgumentParser) -> None:
                                                             "says (joints: {NAME: {zero_tick, direction}})")
 
 
-def _common(p: argparse.ArgumentParser) -> None:
+def add_session_args(p: argparse.ArgumentParser) -> None:
+    """:func:`add_arm_args` (CONFIG optional), ``--remote KEY`` / ``--connect EP`` (a served arm), ``--json`` and
+    ``--sim-mounting``: the arguments of the verbs :func:`open_session` opens an arm for."""
     where = add_arm_args(p, config_optional=True)
     where.add_argument("--remote", metavar="KEY", help="an arm served by 'robokin serve' (e.g. robokin/omx)")
     p.add_argument("--connect", metavar="ENDPOINT", action="append",
@@ -293,7 +298,7 @@ def add_move_verbs(sub: Any) -> None:
                                    "velocity, acceleration and joint limits, then streams it and verifies "
                                    "arrival from the read-back positions. Nothing moves if any step before "
                                    "streaming fails. Ctrl-C stops smoothly and holds (exit 130).")
-    _common(m)
+    add_session_args(m)
     m.add_argument("x", metavar="X", type=float)
     m.add_argument("y", metavar="Y", type=float)
     m.add_argument("z", metavar="Z", type=float)
@@ -309,12 +314,12 @@ def add_move_verbs(sub: Any) -> None:
 
     p = sub.add_parser("pose", help="read the joints and print them with the tool position",
                        description="Read every joint's present position and print the joints and the tool pose.")
-    _common(p)
+    add_session_args(p)
     p.set_defaults(func=cmd_pose)
 
     h = sub.add_parser("home", help="move every joint to zero (clamped into its limits)",
                        description="A joint-space move to zero joints (clamped into the limits).")
-    _common(h)
+    add_session_args(h)
     h.add_argument("--duration", type=float, metavar="S")
     h.add_argument("--rate", type=float, default=DEFAULT_RATE_HZ, metavar="HZ")
     h.add_argument("--tolerance", type=float, metavar="LEN", help="arrival tolerance (default: 2 mm)")
@@ -324,6 +329,6 @@ def add_move_verbs(sub: Any) -> None:
                        description="Torque on for every joint (after setting Goal = Present, so nothing jumps) "
                                    "or off (a raised arm falls).")
     t.add_argument("state", choices=("on", "off"))
-    _common(t)
+    add_session_args(t)
     t.set_defaults(func=cmd_torque)
 

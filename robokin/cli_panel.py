@@ -8,7 +8,7 @@ import sys
 import threading
 from typing import Any
 
-from robokin.cli_move import MoveCliError, _session, add_arm_args, add_sim_mounting_arg
+from robokin.cli_move import MoveCliError, add_arm_args, add_sim_mounting_arg, open_session
 
 
 class PanelCliError(MoveCliError):
@@ -23,7 +23,7 @@ def cmd_panel(args: argparse.Namespace) -> int:
         raise PanelCliError(f"--http-port must be 0..65535, got {args.http_port}")
     from robokin.panel.server import Panel  # viser loads only for this verb
 
-    session = _session(args)  # as move/pose/home: --port | --sim, --calibration, --sim-mounting
+    session = open_session(args)  # as move/pose/home: --port | --sim, --calibration, --sim-mounting
     try:
         try:
             panel = Panel(session, host=args.host, http_port=args.http_port)

@@ -12,15 +12,15 @@ from robokin.arm import load_arm
 
 
 def _vec(values: np.ndarray) -> str:
-    from robokin.cli import _g
+    from robokin.cli import fmt_number
 
-    return "[" + ", ".join(_g(v) for v in values) + "]"
+    return "[" + ", ".join(fmt_number(v) for v in values) + "]"
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
     # matplotlib and the skin load only for this verb (every other verb starts faster without them); the CLI's
     # helpers are imported here because robokin.cli imports this module.
-    from robokin.cli import EXIT_FAILED, EXIT_USAGE, CliError, Units, _finite, _g
+    from robokin.cli import EXIT_FAILED, EXIT_USAGE, CliError, Units, check_finite, fmt_number
     from robokin.plot import PlotError, figure_format, plot_arm
     from robokin.skin_mesh import skin_for_arm
 
@@ -31,11 +31,11 @@ def cmd_plot(args: argparse.Namespace) -> int:
     if args.samples < 1:
         raise CliError(f"--samples must be >= 1, got {args.samples}")
     if args.view is not None:
-        _finite("--view", args.view)
+        check_finite("--view", args.view)
     arm = load_arm(args.config)
     u = Units(arm)
     if args.joints:
-        _finite("joint values", args.joints)
+        check_finite("joint values", args.joints)
         q = u.check_limits(u.q_in(args.joints, "joint values"), "joint values")
     else:
         q = arm.home_q()
@@ -63,12 +63,12 @@ def cmd_plot(args: argparse.Namespace) -> int:
     print(f"  joints {_vec(np.array(joints))} {'/'.join(units)}; tool at {_vec(pic.tool_position)} {lu}")
     if skin is not None:
         kind = f"mesh {arm.spec.skin.mesh_path}" if skin.tube_radius_m is None and arm.spec.skin else \
-            f"tube of radius {_g((skin.tube_radius_m or 0) / u.m_per)} {lu}"
+            f"tube of radius {fmt_number((skin.tube_radius_m or 0) / u.m_per)} {lu}"
         volumes = 2 * len(skin.skeleton.bones)
-        print(f"  skin: {kind}, {skin.n_vertices} vertices in {volumes} FFD volumes, bulge {_g(skin.bulge)}")
+        print(f"  skin: {kind}, {skin.n_vertices} vertices in {volumes} FFD volumes, bulge {fmt_number(skin.bulge)}")
     if pic.workspace_min is not None:
         lo, hi = pic.workspace_min, pic.workspace_max
-        ranges = ", ".join(f"{a} {_g(lo[i])}…{_g(hi[i])}" for i, a in enumerate("xyz"))
+        ranges = ", ".join(f"{a} {fmt_number(lo[i])}…{fmt_number(hi[i])}" for i, a in enumerate("xyz"))
         print(f"  workspace: {pic.workspace_samples} sampled tool positions, {ranges} {lu}")
     return 0
 

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from robokin.arm import Arm, load_arm
-from robokin.cli_move import MoveCliError, _common, _progress, _say_setup, _session
+from robokin.cli_move import MoveCliError, add_session_args, open_session, progress_bar, say_setup
 from robokin.motion import Keyframe, Motion, from_si, load_motion, save_motion, unique_name
 from robokin.session import DEFAULT_RATE_HZ, DEFAULT_TOLERANCE_M, ArmSession
 
@@ -119,8 +119,8 @@ def cmd_record(args: argparse.Namespace) -> int:
 
     args.rate = args.rate or DEFAULT_CAPTURE_HZ
     out = _out_path(args.output)
-    with _session(args) as session:
-        _say_setup(args, session)
+    with open_session(args) as session:
+        say_setup(args, session)
         arm = session.arm
         session.torque(False)
         _say(f"{arm.name}: torque off for servos {', '.join(map(str, session.ids))} — a raised arm falls; "
@@ -180,8 +180,8 @@ def cmd_play(args: argparse.Namespace) -> int:
     if args.loop < 1:
         raise _err(f"--loop must be >= 1, got {args.loop}")
     motion = load_motion(args.motion)
-    with _session(args) as session:
-        _say_setup(args, session)
+    with open_session(args) as session:
+        say_setup(args, session)
         arm = session.arm
         m_per = arm.spec.length_unit.to_si
         tol_m = DEFAULT_TOLERANCE_M if args.tolerance is None else args.tolerance * m_per
@@ -191,7 +191,7 @@ def cmd_play(args: argparse.Namespace) -> int:
                                rate_hz=args.rate, tolerance_m=tol_m)
             message = "stopped on the server: the arm decelerated and holds"
         else:
-            prog, cb = _progress(not args.json and sys.stderr.isatty())
+            prog, cb = progress_bar(not args.json and sys.stderr.isatty())
             try:
                 if prog:
                     prog.start()
@@ -310,7 +310,7 @@ def add_teach_verbs(sub: Any) -> None:
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="Examples:\n  robokin record arm.yaml --port /dev/ttyUSB0 --keyframes -o pick.yaml\n"
                               "  robokin record arm.yaml --port /dev/ttyUSB0 --rate 50 --duration 10 -o wave.yaml")
-    _common(r)
+    add_session_args(r)
     r.add_argument("-o", "--output", required=True, metavar="MOTION.yaml", help="motion file to write")
     mode = r.add_mutually_exclusive_group()
     mode.add_argument("--keyframes", action="store_true", help="store a keyframe at each Enter")
@@ -327,7 +327,7 @@ def add_teach_verbs(sub: Any) -> None:
                                    "check from the read-back positions that every keyframe was passed. A capture "
                                    "is smoothed and reduced to keyframes first.")
     p.add_argument("motion", metavar="MOTION.yaml", help="motion file (from record, smooth, blend or by hand)")
-    _common(p)
+    add_session_args(p)
     p.add_argument("--speed", type=float, default=1.0, metavar="F",
                    help="timing factor: 0.5 plays at half speed; refused (saying by how much) if a limit would "
                         "break. Keyframes without t are timed at the limits, so F > 1 only helps timed motions")

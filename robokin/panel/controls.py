@@ -15,7 +15,7 @@ from drivers.errors import DriverError
 from robokin.errors import RobokinError
 from robokin.panel.motions_ui import MotionsTab
 from robokin.panel.registers import read_table, reboot, table_markdown, writable_names, write_register
-from robokin.panel.scene import ArmView, _wxyz
+from robokin.panel.scene import ArmView, wxyz
 from robokin.panel.skin_view import SkinLayer
 from robokin.panel.target_ui import TargetTab
 from robokin.panel.target_ui import fmt as _fmt
@@ -41,9 +41,11 @@ class ClientPanel:
         self.built = False
         self.controller = False
         self._spec = self.arm.spec
-        self._m_per = self._spec.length_unit.to_si
-        self._rad_per = self._spec.angle_unit.to_si
-        self._jf = np.array([self._rad_per if j.is_revolute else self._m_per for j in self._spec.joints])
+        self.m_per = self._spec.length_unit.to_si
+        """Metres per config length unit (what the page shows lengths in)."""
+        self.rad_per = self._spec.angle_unit.to_si
+        """Radians per config angle unit."""
+        self._jf = np.array([self.rad_per if j.is_revolute else self.m_per for j in self._spec.joints])
         self._readout_text = ""
         self._token_box = None
 
@@ -87,7 +89,7 @@ class ClientPanel:
         self.ghost.set_visible(False)
         T = self.arm.fk(q)
         self.gizmo = scene.add_transform_controls("/target", scale=0.25 * self.arm.reach_m,
-                                                  position=tuple(T[:3, 3]), wxyz=tuple(_wxyz(T[:3, :3])),
+                                                  position=tuple(T[:3, 3]), wxyz=tuple(wxyz(T[:3, :3])),
                                                   disable_rotations=True)
         self.gizmo.on_update(self.target_tab.on_gizmo)
         self.live.update(q)
@@ -165,7 +167,7 @@ class ClientPanel:
     def update_live(self, q: np.ndarray) -> None:
         self.live.update(q)
         T = self.arm.fk(q)
-        rpy = rpy_from_rotation(T[:3, :3]) / self._rad_per
+        rpy = rpy_from_rotation(T[:3, :3]) / self.rad_per
         lines = [f"tool {self.panel.fmt_position(T[:3, 3])}, rpy [{', '.join(_fmt(v) for v in rpy)}] "
                  f"{self.panel.angle_unit}", "", "| joint | value |", "|---|---:|"]
         for i, (name, v) in enumerate(zip(self.arm.joint_names, self._spec.to_config_units(q))):

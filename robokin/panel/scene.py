@@ -22,7 +22,7 @@ AXIS_RGB = (220, 40, 160)
 PATH_RGB = (250, 150, 30)
 
 
-def _wxyz(R: np.ndarray) -> np.ndarray:
+def wxyz(R: np.ndarray) -> np.ndarray:
     """Unit quaternion (w, x, y, z) of a rotation matrix, as viser wants orientations."""
     return SO3.from_matrix(R).wxyz
 
@@ -94,7 +94,7 @@ class ArmView:
         self.axes.points = axis_segments(axes, origins, self._half_axis_m)
         for i, h in self.frames:
             h.position = F[i, :3, 3]
-            h.wxyz = _wxyz(F[i, :3, :3])
+            h.wxyz = wxyz(F[i, :3, :3])
         for j, h in enumerate(self.labels):
             h.position = origins[j]
         if self.skin is not None:

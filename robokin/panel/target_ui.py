@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from robokin.errors import RobokinError
-from robokin.panel.scene import _wxyz
+from robokin.panel.scene import wxyz
 from robokin.transforms import pose_from_xyz_rpy, rpy_from_rotation
 
 if TYPE_CHECKING:
@@ -38,7 +38,7 @@ class TargetTab:
         self.page = page
         self.panel = page.panel
         self.arm = page.arm
-        self._m_per, self._rad_per = page._m_per, page._rad_per
+        self._m_per, self._rad_per = page.m_per, page.rad_per
         self.ghost_q: np.ndarray | None = None
         self._lock = threading.Lock()
         self._pending: tuple[np.ndarray, bool, float | None] | None = None
@@ -110,7 +110,7 @@ class TargetTab:
         T = self.target()
         self.page.gizmo.position = tuple(T[:3, 3] if T.shape == (4, 4) else T)
         if T.shape == (4, 4):
-            self.page.gizmo.wxyz = tuple(_wxyz(T[:3, :3]))
+            self.page.gizmo.wxyz = tuple(wxyz(T[:3, :3]))
         self.request_preview()
 
     def on_gizmo(self, event) -> None:
