@@ -36,6 +36,7 @@ from drivers.errors import (
     StatusError,
     decode_hardware_error,
 )
+from drivers.packets import asked, owed_replies, packet_handler
 from drivers.port import URLPortHandler
 
 _PKT_ID, _PKT_ERROR = 4, 8
@@ -60,6 +61,11 @@ class ScanHit:
     def as_dict(self) -> dict:
         return {"id": self.id, "model_number": self.model_number, "model": self.model, "firmware": self.firmware,
                 "baudrate": self.baudrate, "protocol": self.protocol}
+
+
+def _read_request(address: int, size: int) -> tuple:
+    """What a Protocol 2.0 READ of ``size`` bytes at ``address`` asks (a SYNC_READ asks each servo the same)."""
+    return asked(sdk.INST_READ, (address & 0xFF, address >> 8, size & 0xFF, size >> 8))
 
 
 def _unsigned(value: int, size: int) -> int:
@@ -92,7 +98,7 @@ class DynamixelBus:
         self.retry_count = 0
         """How many reads and reliable writes were repeated after a timeout or corrupt reply (for soak tests)."""
         self._port: URLPortHandler | None = None
-        self._ph = sdk.PacketHandler(float(protocol))
+        self._ph = packet_handler(protocol)  # the SDK's, taking only the reply to the request just sent
 
     # ---------------------------------------------------------------------------------------------- lifecycle
     def open(self) -> DynamixelBus:
@@ -384,6 +390,10 @@ class DynamixelBus:
 
         def once() -> dict[int, int]:
             want = [sid for sid in ids if sid not in out]
+            request = _read_request(first.address, size)
+            silent = [sid for sid in want if not self._ph.resync(port, sid, request)]  # (owed another reply)
+            if silent:
+                self._check(sdk.COMM_RX_TIMEOUT, 0, silent[0], "sync read", name)
             result = self._ph.syncReadTx(port, first.address, size, want, len(want), fast)
             if result != sdk.COMM_SUCCESS:
                 raise CommunicationError(f"sync read of {name}: {self._ph.getTxRxResult(result)}")
@@ -402,7 +412,7 @@ class DynamixelBus:
                     if block[0]:
                         failures.append((sid, sdk.COMM_SUCCESS, block[0]))
             else:
-                replies, result = self._status_packets(port, want, size)
+                replies, result = self._status_packets(port, want, first.address, size)
                 for sid in want:
                     if sid in replies:
                         error, data = replies[sid]
@@ -417,7 +427,7 @@ class DynamixelBus:
 
         return self._retry(once, retries=retries)
 
-    def _status_packets(self, port, ids: list[int], size: int, timeout_ms: float | None = None
+    def _status_packets(self, port, ids: list[int], address: int, size: int, timeout_ms: float | None = None
                         ) -> tuple[dict[int, tuple[int, list[int]]], int]:
         """Status packets after a sync read, parsed by the SDK as they arrive: ({id: (error byte, data)}, the
         result that ended the wait). Stops when every id has answered or the packet timeout (``timeout_ms``,
@@ -432,10 +442,13 @@ class DynamixelBus:
             rx, result = self._ph.rxPacket(port, False)
             if result == sdk.COMM_SUCCESS:
                 sid = rx[_PKT_ID]
-                if sid in want:  # (a late reply to the last request may come first: the newer one overwrites it)
+                # (a late reply to the last request may come first: the newer one overwrites it; one of
+                # another length answers some other request)
+                if sid in want and self._ph.answers(rx, sid, size):
                     replies[sid] = (rx[_PKT_ERROR], rx[_PKT_ERROR + 1:_PKT_ERROR + 1 + size])
             elif result == sdk.COMM_RX_TIMEOUT or port.isPacketTimeout():
                 break  # (a corrupt packet: read on while time is left)
+        owed_replies(port).update(dict.fromkeys(want - replies.keys(), _read_request(address, size)))
         return replies, result
 
     def read_positions_for_control(self, ids: Iterable[int], timeout_ms: float) -> dict[int, int]:
@@ -445,10 +458,14 @@ class DynamixelBus:
         ids = list(ids)
         spec = self._spec(ids[0], Register.PRESENT_POSITION)
         port = self._require()
+        request = _read_request(spec.address, spec.size)
+        ids = [sid for sid in ids if self._ph.resync(port, sid, request)]  # (owed another reply: a barrier)
+        if not ids:
+            return {}
         result = self._ph.syncReadTx(port, spec.address, spec.size, ids, len(ids), False)
         if result != sdk.COMM_SUCCESS:
             raise CommunicationError(f"sync read of present_position: {self._ph.getTxRxResult(result)}")
-        replies, _ = self._status_packets(port, ids, spec.size, timeout_ms)
+        replies, _ = self._status_packets(port, ids, spec.address, spec.size, timeout_ms)
         out = {}
         for sid, (error, data) in replies.items():
             if error & 0x80:

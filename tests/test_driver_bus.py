@@ -16,7 +16,9 @@ from drivers.errors import (
     ServoMismatchError,
     StatusError,
 )
-from drivers.sim import Faults
+from drivers.sim import Faults, SimBus
+from drivers.sim.bus import Clock
+from drivers.sim.port import register, unregister
 from drivers.sim.servo import HW_OVERHEATING, HW_OVERLOAD
 from tests.bus_helpers import host_bus, make_servos, sim_url
 
@@ -219,3 +221,56 @@ def test_faults_garbage_and_delay_are_survivable():
         bus.retries = 3
         for _ in range(20):
             assert bus.sync_read(Register.PRESENT_POSITION, [1, 2]) == {1: 2048, 2: 2048}
+
+
+
+class _LateRepliesBus(SimBus):
+    """Simulated servos on a manual clock whose replies come ``late_s`` after the request; the clock moves on
+    by ``late_s`` when the next packet arrives (so a late reply arrives while the host waits for that one)."""
+
+    late_s = 0.0
+    _move_on = 0.0
+
+    def feed(self, data, baudrate):
+        self.clock.advance(self._move_on)
+        self._move_on = self.faults.delay_s = self.late_s
+        return super().feed(data, baudrate)
+
+
+@pytest.mark.parametrize("protocol", [2, 1])
+def test_a_reply_that_comes_after_its_timeout_never_answers_a_later_request(protocol):
+    """A loaded host or a slow pty delivers a status packet after the SDK stopped waiting for it: it must not be
+    taken as the reply to the next request (another register's value, or a write acknowledged by an earlier
+    write's status). Here a late reply arrives while the host waits for the next packet's reply."""
+    name = "XM430-W350" if protocol == 2 else "AX-12A"
+    servos = make_servos(name, (11,))
+    sim = _LateRepliesBus(servos, protocol=protocol, clock=Clock(None))
+    url = register("late-replies", sim)
+    try:
+        with DynamixelBus(url, 1_000_000, protocol, retries=0) as bus:
+            bus.set_model(11, name)
+            firmware = servos[0].get(Register.FIRMWARE_VERSION)
+            delay = servos[0].get(Register.RETURN_DELAY_TIME)
+            assert firmware != delay
+            sim.late_s = 1.0
+            with pytest.raises(NoReplyError):
+                bus.read(11, Register.FIRMWARE_VERSION)  # its reply arrives with the next packet's
+            sim.late_s = 0.0
+            assert bus.read(11, Register.RETURN_DELAY_TIME) == delay  # not the Firmware Version coming in late
+            sim.late_s = 1.0
+            with pytest.raises(NoReplyError):
+                bus.write(11, Register.LED, 1)
+            sim.late_s = 0.0
+            bus.write(11, Register.RETURN_DELAY_TIME, 7)  # acknowledged by its own status packet
+            assert servos[0].get(Register.RETURN_DELAY_TIME) == 7
+            assert bus.read(11, Register.FIRMWARE_VERSION) == firmware
+            if protocol == 2:
+                servos[0].set(Register.GOAL_POSITION, 3000)  # torque off: the shaft stays where it is
+                sim.late_s = 1.0
+                with pytest.raises(NoReplyError):
+                    bus.read(11, Register.GOAL_POSITION)
+                sim.late_s = 0.0
+                present = bus.sync_read(Register.PRESENT_POSITION, [11])  # not Goal Position's 4 bytes
+                assert present == {11: servos[0].get(Register.PRESENT_POSITION)} and present[11] != 3000
+    finally:
+        unregister("late-replies")
