@@ -31,9 +31,10 @@ def cmd_sim_bus(args: argparse.Namespace) -> int:
     mounting = load_mounting(args.mounting, spec) if args.mounting else None
     bus = sim_bus_for(spec, faults=faults, clock=Clock(args.rate), wire_timing=args.wire_timing, mounting=mounting)
     baudrate, protocol = bus_settings(spec)
+    priority = raise_priority()  # before the link appears: a client may talk at once
     with contextlib.ExitStack() as stack:
         servers, where = _attach(args, bus, spec, mounting, baudrate, stack)
-        return _serve(spec.name, bus, servers, where, baudrate, protocol, raise_priority())
+        return _serve(spec.name, bus, servers, where, baudrate, protocol, priority)
 
 
 def _opened(label: str, make: Callable[[], Any]) -> Any:
@@ -58,7 +59,8 @@ def _attach(args: argparse.Namespace, bus: Any, spec: Any, mounting: Any, baudra
     servers: list[Any] = []
     where: list[str] = []
     if args.link:
-        pty = _opened(f"--link {args.link}", lambda: PtyServer(bus, args.link, default_baudrate=baudrate))
+        pty = _opened(f"--link {args.link}",
+                      lambda: PtyServer(bus, args.link, default_baudrate=baudrate, link_on_serve=True))
         stack.callback(pty.close)
         servers.append(pty)
         where.append(f"on {pty.link} -> {pty.slave_name}")

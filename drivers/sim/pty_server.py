@@ -35,9 +35,11 @@ def raise_priority() -> str:
 
 
 class PtyServer:
-    """``link`` → the pty slave; :meth:`serve_forever` answers until :meth:`stop`."""
+    """``link`` → the pty slave; :meth:`serve_forever` answers until :meth:`stop`. With ``link_on_serve`` the
+    link appears only once :meth:`serve_forever` runs, so a client that waits for it never talks to a pty nobody
+    reads yet (on a loaded machine that can take longer than a client's retries)."""
 
-    def __init__(self, bus: SimBus, link: str, default_baudrate: int = 1_000_000) -> None:
+    def __init__(self, bus: SimBus, link: str, default_baudrate: int = 1_000_000, link_on_serve: bool = False) -> None:
         self.bus = bus
         self.link = os.path.abspath(link)
         self.default_baudrate = default_baudrate
@@ -45,12 +47,18 @@ class PtyServer:
         self.master, self._slave = os.openpty()
         tty.setraw(self._slave)
         self.slave_name = os.ttyname(self._slave)
+        if os.path.lexists(self.link) and not os.path.islink(self.link):
+            self.close()
+            raise FileExistsError(f"{self.link} exists and is not a symlink; not replacing it")
+        self._linked = False
+        if not link_on_serve:
+            self._make_link()
+
+    def _make_link(self) -> None:
         if os.path.lexists(self.link):
-            if not os.path.islink(self.link):
-                self.close()
-                raise FileExistsError(f"{self.link} exists and is not a symlink; not replacing it")
             os.unlink(self.link)
         os.symlink(self.slave_name, self.link)
+        self._linked = True
 
     def baudrate(self) -> int:
         """The rate the client set on its side of the pty (the simulated servos listen for theirs)."""
@@ -61,6 +69,8 @@ class PtyServer:
         return _SPEEDS.get(speed, self.default_baudrate) or self.default_baudrate
 
     def serve_forever(self) -> None:
+        if not self._linked:
+            self._make_link()
         while not self._stop.is_set():
             ready, _, _ = select.select([self.master], [], [], 0.05)
             if not ready:
