@@ -43,12 +43,16 @@ def _sdk_port(link: str) -> sdk.PortHandler:
     return port
 
 
-def _sdk_read1(link: str, sid: int, address: int) -> int:
+def _sdk_read1(link: str, sid: int, address: int, tries: int = 3) -> int:
+    """A 1-byte read by the SDK, retried as the driver does: on a loaded machine the pty's kernel worker can
+    hold a request past the SDK's ~35 ms status timeout now and then (a wrong answer still fails)."""
     port = _sdk_port(link)
     try:
-        value, result, _error = sdk.PacketHandler(2.0).read1ByteTxRx(port, sid, address)
-        assert result == sdk.COMM_SUCCESS
-        return value
+        for _ in range(tries):
+            value, result, _error = sdk.PacketHandler(2.0).read1ByteTxRx(port, sid, address)
+            if result == sdk.COMM_SUCCESS:
+                return value
+        raise AssertionError(f"servo {sid}: no answer in {tries} tries")
     finally:
         port.closePort()
 
@@ -99,12 +103,12 @@ def test_return_delay_time_set_over_the_bus_is_a_warning_with_its_cost_and_fix(c
 def test_a_tripped_servo_is_reported_decoded_with_the_reboot_fix_which_works(capsys, tmp_path):
     link = str(tmp_path / "omx")
     with sim_bus(link, "--faults", "overload=12@0"):
-        for sid in OMX_IDS:
-            cli(capsys, "servo", link, str(sid), "set", "return_delay_time", "0")
+        for sid in OMX_IDS:  # (servo 12 takes the write and reports its alert: exit 1)
+            assert cli(capsys, "servo", link, str(sid), "set", "return_delay_time", "0")[0] == (sid == 12)
         assert _sdk_read1(link, 12, 70) == 0x20  # Hardware Error Status: overload, read with the SDK
         code, rep, _ = _doctor_json(capsys, "--port", link, "--baudrate", "1000000")
         human = cli(capsys, "doctor", "--port", link, "--baudrate", "1000000")
-        # the fix doctor printed (DynamixelBus.reboot does not retry: a loaded machine can miss its status packet)
+        # the fix doctor printed (its status packet can miss the SDK's timeout on a loaded machine)
         assert any(cli(capsys, "servo", link, "12", "reboot")[0] == 0 for _ in range(3))
         after, rep_after, _ = _doctor_json(capsys, "--port", link, "--baudrate", "1000000")
     assert code == 1
