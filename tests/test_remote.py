@@ -252,7 +252,10 @@ def test_follower_follows_a_leader_moved_by_hand_and_holds_when_the_stream_stops
             assert stats["lag_median_ms"] is not None and stats["lag_median_ms"] > 0
             held = follower.read_joints()
             assert np.degrees(held[0]) < w - 10  # it did not follow the hand after the stream stopped
-            assert follower.latest["moving"] is False
+            # the samples say so too (the first one published after the end may still be on its way)
+            latest = wait_for(lambda: follower.latest if follower.latest["moving"] is False else None,
+                              "a sample of the follower at rest")
+            assert latest["torque"] is True and np.allclose(latest["joints"], np.degrees(held), atol=0.5)
         finally:
             if proc.poll() is None:
                 proc.kill()

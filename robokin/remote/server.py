@@ -376,4 +376,5 @@ class ArmServer:
                 self.log(f"robokin serve: bad target ({self._bad_targets}), ignored: {exc}")
 
     def _stream_done(self) -> None:
+        self._torque_read_s = float("-inf")  # the stream turned torque on: read it again before the next sample
         self._slot.release()
