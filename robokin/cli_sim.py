@@ -31,10 +31,10 @@ def cmd_sim_bus(args: argparse.Namespace) -> int:
     mounting = load_mounting(args.mounting, spec) if args.mounting else None
     bus = sim_bus_for(spec, faults=faults, clock=Clock(args.rate), wire_timing=args.wire_timing, mounting=mounting)
     baudrate, protocol = bus_settings(spec)
-    priority = raise_priority()  # before the link appears: a client may talk at once
     with contextlib.ExitStack() as stack:
         servers, where = _attach(args, bus, spec, mounting, baudrate, stack)
-        return _serve(spec.name, bus, servers, where, baudrate, protocol, priority)
+        # (after the hand's thread started: only the servers' threads, started next, run at this priority)
+        return _serve(spec.name, bus, servers, where, baudrate, protocol, raise_priority())
 
 
 def _opened(label: str, make: Callable[[], Any]) -> Any:
