@@ -33,6 +33,7 @@ def cmd_sim_bus(args: argparse.Namespace) -> int:
     baudrate, protocol = bus_settings(spec)
     with contextlib.ExitStack() as stack:
         servers, where = _attach(args, bus, spec, mounting, baudrate, stack)
+        # (after the hand's thread started: only the servers' threads, started next, run at this priority)
         return _serve(spec.name, bus, servers, where, baudrate, protocol, raise_priority())
 
 
@@ -58,7 +59,8 @@ def _attach(args: argparse.Namespace, bus: Any, spec: Any, mounting: Any, baudra
     servers: list[Any] = []
     where: list[str] = []
     if args.link:
-        pty = _opened(f"--link {args.link}", lambda: PtyServer(bus, args.link, default_baudrate=baudrate))
+        pty = _opened(f"--link {args.link}",
+                      lambda: PtyServer(bus, args.link, default_baudrate=baudrate, link_on_serve=True))
         stack.callback(pty.close)
         servers.append(pty)
         where.append(f"on {pty.link} -> {pty.slave_name}")
