@@ -411,6 +411,11 @@ def test_skin_checkbox_draws_the_deformed_skin_on_the_live_arm(page, panel):
     view = panel.views()[0]  # what the page was sent is robokin.skin's deformation at the servos' joints
     np.testing.assert_allclose(view.live.skin.vertices_m, skin_for_arm(panel.arm).deform(servo_joints(panel.session)),
                                rtol=0, atol=1e-9)
+    n_after = _skin_pixels(after)
     box.dispatch_event("click")
-    wait_for(lambda: _skin_pixels(scene()) < n_before + 50, "the skin to go when the box is unticked")
+    # gone: 90 % of the pixels it added (not back to n_before exactly: a target preview finishing meanwhile can
+    # show the orange ghost, whose line edges count a few hundred pixels of skin-like colour)
+    gone = n_before + max(50, 0.1 * (n_after - n_before))
+    wait_for(lambda: _skin_pixels(scene()) < gone, f"the skin to go when the box is unticked (< {gone:.0f} of its "
+             f"colour; {n_after} with it, {n_before} before)")
     assert page.errors == []

@@ -24,8 +24,10 @@ def test_a_short_soak_completes_its_moves_and_reports_them():
     assert 0 <= report["host_cycle_misses"] <= report["host_cycle_intervals"]
     assert sum(report["cycle_histogram"].values()) == report["host_cycle_intervals"]
     goals = report["goal_stream"]  # from sim-bus --trace: every goal the host streamed, as the servos got it
-    if report["failed_moves"] == 0:
-        assert goals["intervals"] == report["cycles"] - report["moves"]
+    if report["failed_moves"] == 0:  # every cycle's goal but each move's first; a pair with another packet
+        # between them (a barrier READ for a servo owed another reply) is left out, which is rare
+        streamed = report["cycles"] - report["moves"]
+        assert 0.95 * streamed <= goals["intervals"] <= streamed
     assert report["deadline_misses"] == goals["deadline_misses"] <= goals["intervals"]
     assert len(goals["worst_intervals_ms"]) == min(10, goals["deadline_misses"])
     assert all(ms > 20 for ms in goals["worst_intervals_ms"])

@@ -342,7 +342,9 @@ def preload_kernel() -> float | None:
     mode), and its one step of ~150 MiB reads as memory growth. Seconds taken, or None (not cached)."""
     if not compiled.cached():
         return None
-    return round(compiled.warm(), 2)
+    t0 = time.perf_counter()
+    compiled.load()
+    return round(time.perf_counter() - t0, 2)
 
 
 def soak(args: argparse.Namespace) -> dict:
