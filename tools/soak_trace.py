@@ -5,7 +5,7 @@ the bus's own timestamps. A streaming cycle sends one SYNC_WRITE of Goal Positio
 Position, nothing else, so two goal writes with exactly one read between them are consecutive cycles of one
 move; anything else between them (settling reads, torque, the next move's first reads) ends a move. (A cycle
 that sent something more — a barrier READ to a servo owed the reply to another request, drivers/packets.py — is
-left out with it: rare, and reported as the difference between the cycles streamed and the intervals.) The
+left out with it: rare; the report shows it as cycles − moves − intervals.) The
 interval between consecutive goal writes is when the servos got their goals: a deadline miss is an interval
 over 2 periods. (The host-side interval between ``progress`` callbacks also counts the read-back's wait for a
 lost reply, up to 0.8 of a period, on top of the period: it is reported beside this, not instead of it.)
