@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -12,7 +13,10 @@ SOAK = ROOT / "tools" / "soak.py"
 
 
 def run_soak(*argv: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(SOAK), *argv], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    """tools/soak.py in a child; the pure-Python IK (ROBOKIN_COMPILED=0) spares two moves the kernel's load."""
+    env = {**os.environ, "ROBOKIN_COMPILED": "0"}
+    return subprocess.run([sys.executable, str(SOAK), *argv], capture_output=True, text=True, cwd=ROOT, timeout=300,
+                          env=env)
 
 
 def test_a_short_soak_completes_its_moves_and_reports_them():
