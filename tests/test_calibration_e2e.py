@@ -116,11 +116,17 @@ def position_reads(trace: Path, since: int) -> list[float]:
     return [r["t"] for r in load_trace(trace)[since:] if r["inst"] == "SYNC_READ" and r["address"] == PRESENT_POSITION]
 
 
-def wait_reads(trace: Path, since: int, n: int) -> None:
-    """Block until the servos have received ``n`` Present Position reads after record ``since`` (a hang guard)."""
+def wait_reads(trace: Path, since: int, n: int, step: subprocess.Popen | None = None) -> None:
+    """Block until the servos have received ``n`` Present Position reads after record ``since`` (a hang guard);
+    if the reading process ``step`` ends meanwhile, say how, with its stderr."""
     deadline = time.monotonic() + GUARD_S
     while len(position_reads(trace, since)) < n:
-        assert time.monotonic() < deadline, "the calibrate step stopped reading the servos"
+        if step is not None and step.poll() is not None:
+            raise AssertionError(f"the calibrate step ended (exit {step.returncode}) before the servos got {n} "
+                                 f"reads: {step.stderr.read() if step.stderr else ''}")
+        state = "not watched" if step is None else "still running"
+        assert time.monotonic() < deadline, (f"the calibrate step stopped reading the servos (it is {state}; "
+                                             f"the last trace records: {load_trace(trace)[-3:]})")
         time.sleep(0.01)
 
 
@@ -155,7 +161,7 @@ def max_sweep_step_ticks(reads_t: list[float]) -> float:
     return max(np.diff(reads_t), default=math.inf) * speed
 
 
-def hold_the_ends(bus: Bus) -> None:
+def hold_the_ends(bus: Bus, step: subprocess.Popen | None = None) -> None:
     """The hand holds every joint at its lower limit, at 0, at its upper limit and at 0 again, each until the
     range step has read it twice: a sweep read every 20 ms can turn back between two reads, short of a limit.
     Each hop is less than half a turn, so the step can tell which way the shafts went."""
@@ -164,7 +170,7 @@ def hold_the_ends(bus: Bus) -> None:
     for q in ([j["lower"] for j in joints], [0.0] * len(joints), [j["upper"] for j in joints], [0.0] * len(joints)):
         since = len(load_trace(bus.trace))
         assert hand.pose(q).held == ()
-        wait_reads(bus.trace, since, 2)
+        wait_reads(bus.trace, since, 2, step)
 
 
 def range_step_while_sweeping(cfg: Path, bus: Bus, cal: Path) -> dict:
@@ -178,10 +184,10 @@ def range_step_while_sweeping(cfg: Path, bus: Bus, cal: Path) -> dict:
                                  "--step", "range", "--calibration", str(cal), "--json"], cwd=ROOT,
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
-            wait_reads(bus.trace, since, 2)  # the step is reading
+            wait_reads(bus.trace, since, 2, step)  # the step is reading
             sweep = robokin("sim-hand", bus.hand, "sweep", "--duration", SWEEP_S, "--json")
             assert sweep.returncode == 0 and json.loads(sweep.stdout)["held"] == [], sweep.stderr
-            hold_the_ends(bus)
+            hold_the_ends(bus, step)
             out, err = step.communicate("\n", timeout=GUARD_S)
         finally:
             if step.poll() is None:
