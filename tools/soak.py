@@ -339,11 +339,12 @@ def run_moves(session: ArmSession, proc: subprocess.Popen, args: argparse.Namesp
 def preload_kernel() -> float | None:
     """Load the compiled IK kernel (when numba has it cached) before anything is measured, as a long-running
     program has it: otherwise it loads mid-soak, once Python IK has used 0.5 s (``robokin.ik.compiled``'s auto
-    mode), and its one step of ~150 MiB reads as memory growth. Seconds taken, or None (not cached)."""
+    mode), and its one step of ~150 MiB reads as memory growth. Seconds taken, or None (not loaded)."""
     if not compiled.cached():
         return None
     t0 = time.perf_counter()
-    compiled.load()
+    if compiled.load() is None:  # (ROBOKIN_COMPILED=0, or numba broken): nothing was loaded
+        return None
     return round(time.perf_counter() - t0, 2)
 
 
