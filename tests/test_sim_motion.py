@@ -9,12 +9,12 @@ import time
 
 import dynamixel_sdk as sdk
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from drivers.sim import motion
 from drivers.sim.bus import Clock
-from tests.bus_helpers import make_servos, packet_handler, sdk_port, sim_url
+from tests.bus_helpers import PatientPacketHandler, make_servos, packet_handler, sdk_port, sim_url
 from tests.test_cli_bus import read4, sim_bus_process
 
 pos = st.floats(-1e5, 1e5)
@@ -26,6 +26,8 @@ dt = st.floats(0.0, 30.0)
 
 @settings(max_examples=300, deadline=None)
 @given(pos, vel, pos, vmax, amax, dt, dt)
+# a residual speed away from the goal (float residue of braking) used up every phase: the shaft never moved
+@example(1.0, 3.735757392463211e-162, 0.0, 1.0, 51081.57102002616, 1.0, 1.0)
 def test_two_steps_equal_one(p, v, x, v_max, a_max, dt1, dt2):
     """Advancing by dt1 then dt2 lands where advancing by dt1 + dt2 does (catch-up is exact, in any chunks)."""
     one = motion.toward(p, v, x, v_max, a_max, dt1 + dt2)
@@ -73,14 +75,14 @@ def test_first_read_after_idle_answers_on_a_manual_clock(idle_s):
 @pytest.mark.parametrize("rate", ["1", "20"])
 def test_first_read_after_idle_answers_over_the_pty(tmp_path, rate):
     """Over the pty on the real clock (rate 20: one second of silence is 20 s of bus time), torque on: the
-    SDK's read after the silence answers at once. (Up to 3 tries of ~35 ms, as the driver retries: the pty's
-    kernel worker can hold a request that long on a loaded machine; a catch-up proportional to idle time,
-    2.8 s for these 20 s before, fails all three.)"""
+    SDK's read after the silence answers at once. (Repeated for up to 0.5 s, as the driver retries: this VM
+    freezes a process for up to ~0.3 s now and then; a catch-up proportional to idle time, 2.8 s for these
+    20 s before, fails every try.)"""
     link = str(tmp_path / "omx")
     with sim_bus_process(link, "--rate", rate):
         port = sdk.PortHandler(link)
         assert port.openPort() and port.setBaudRate(1_000_000)
-        ph = sdk.PacketHandler(2.0)
+        ph = PatientPacketHandler(2.0)
         for i in (11, 12, 13, 14):
             assert ph.write1ByteTxRx(port, i, 64, 1) == (sdk.COMM_SUCCESS, 0)
         assert ph.write4ByteTxRx(port, 12, 116, 2600)[0] == sdk.COMM_SUCCESS

@@ -34,22 +34,23 @@ def toward(p: float, v: float, target: float, v_max: float, a_max: float, dt: fl
                 return target, 0.0, 0.0
             return p + s * v_max * dt, s * v_max, 0.0
         snap = False
+        u_end: float | None = None     # the phase's end speed, exact (no float residue left to brake)
         if u < 0:                      # moving away: brake to a stop first
-            acc, T = a_max, -u / a_max
+            acc, T, u_end = a_max, -u / a_max, 0.0
         elif u > v_max:                # faster than allowed (the cap dropped): brake to the cap
-            acc, T = -a_max, (u - v_max) / a_max
+            acc, T, u_end = -a_max, (u - v_max) / a_max, v_max
         elif u * u / (2 * a_max) >= d - _EPS:  # time to brake (or too late: stop on the target)
             acc, snap = -a_max, True
             T = (u - math.sqrt(max(u * u - 2 * a_max * d, 0.0))) / a_max
         else:
             v_peak = min(v_max, math.sqrt(a_max * d + u * u / 2))
             if u < v_peak - _EPS:      # accelerate
-                acc, T = a_max, (v_peak - u) / a_max
+                acc, T, u_end = a_max, (v_peak - u) / a_max, v_peak
             else:                      # cruise to the braking point
                 acc, T = 0.0, (d - u * u / (2 * a_max)) / u
         t = min(T, dt)
         p += s * (u * t + 0.5 * acc * t * t)
-        v = s * (u + acc * t)
+        v = s * (u_end if u_end is not None and t >= T else u + acc * t)
         acc_now = s * acc
         dt -= t
         if snap and t >= T:
