@@ -14,6 +14,7 @@ errors that name the servo and register, retries, and the bookkeeping of which m
 from __future__ import annotations
 
 import contextlib
+import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
@@ -48,6 +49,9 @@ P2_ALERT = 0x80
 P1_ALARMS = 0x01 | 0x04 | 0x20
 """Protocol 1.0 error bits that drop torque: input voltage, overheating, overload."""
 
+RETRY_WINDOW_S = 0.5
+"""How long a read or reliable write is repeated at least before it fails (this VM freezes a process for up to
+~0.3 s now and then; a USB adapter can stall as long)."""
 SCAN_BAUDRATES = (1_000_000, 57600, 115200, 2_000_000, 3_000_000, 4_000_000, 9600)
 """Baud rates ``scan(all_baudrates=True)`` tries, most common first (4.5 Mbps: not settable via the SDK)."""
 
@@ -86,15 +90,21 @@ def _signed(value: int, size: int) -> int:
 class DynamixelBus:
     """One serial bus (a USB adapter, a ``robokin sim-bus`` link, or a ``robokinsim://`` URL).
 
-    ``retries`` is how many times a read or reliable write is repeated after a timeout or corrupt reply.
+    ``retries`` is how many times a read or reliable write is repeated after a timeout or corrupt reply, and
+    (with ``retries`` > 0) ``retry_window_s`` how long it is repeated at least: a dead servo is reported after
+    that long; a stalled USB adapter or a frozen machine within it costs time, not the operation.
     ``close()`` is idempotent; the bus is a context manager.
     """
 
-    def __init__(self, port: str, baudrate: int = 1_000_000, protocol: int = 2, retries: int = 2) -> None:
+    def __init__(self, port: str, baudrate: int = 1_000_000, protocol: int = 2, retries: int = 2,
+                 retry_window_s: float = RETRY_WINDOW_S) -> None:
         if protocol not in (1, 2):
             raise DriverError(f"protocol must be 1 or 2, got {protocol!r}")
         if retries < 0:
             raise DriverError(f"retries must be >= 0, got {retries}")
+        if not retry_window_s >= 0:
+            raise DriverError(f"retry_window_s must be >= 0, got {retry_window_s}")
+        self.retry_window_s = float(retry_window_s)
         self.port_name = port
         self.baudrate = int(baudrate)
         self.protocol = protocol
@@ -189,15 +199,22 @@ class DynamixelBus:
         return value if result == sdk.COMM_SUCCESS else None
 
     def _retry(self, fn, *args, retries: int | None = None):
+        """``fn(*args)``, repeated after a timeout or corrupt reply: ``retries`` times when the caller says
+        (a control loop counts its own misses), else the bus's ``retries`` and, unless that is 0, for at least
+        ``retry_window_s`` from the first try (a USB stall of a few hundred ms does not fail a reliable read or
+        write)."""
+        window_s = self.retry_window_s if retries is None and self.retries > 0 else 0.0
         retries = self.retries if retries is None else retries
-        for attempt in range(retries + 1):
+        t0 = time.monotonic()
+        attempt = 0
+        while True:
             try:
                 return fn(*args)
             except (NoReplyError, CorruptReplyError):
-                if attempt == retries:
+                if attempt >= retries and time.monotonic() - t0 >= window_s:
                     raise
+                attempt += 1
                 self.retry_count += 1
-        raise AssertionError("unreachable")
 
     # ---------------------------------------------------------------------------------------------- models
     def model_of(self, servo_id: int) -> ModelSpec:

@@ -147,11 +147,14 @@ def test_a_sync_read_retry_asks_only_the_servos_that_did_not_answer(arm):
     servos, sim, bus = arm
     for sid, ticks in ((11, 1000), (12, 2000), (13, 3000)):
         bus.write(sid, Register.HOMING_OFFSET, ticks - 2048)
+    bus.retries, bus.retry_window_s = 2, 1.0  # ≥ 4 tries even if a loaded machine makes a timeout last 0.3 s
     sim.faults.silent.add(12)
     n = len(sim.log)
     with pytest.raises(NoReplyError, match="servo 12"):
         bus.sync_read(Register.PRESENT_POSITION, [11, 12, 13])
-    assert sync_reads_asked(sim, n) == [[11, 12, 13]] + [[12]] * bus.retries
+    asked = sync_reads_asked(sim, n)  # every retry asks the silent servo alone, for the whole retry window:
+    assert asked[0] == [11, 12, 13] and asked[1:] == [[12]] * (len(asked) - 1)
+    assert len(asked) - 1 > bus.retries  # more tries than `retries` (each waits one SDK timeout, ~35 ms)
     sim.faults.silent.clear()
     sim.faults.drop = 0.3  # (seeded) replies lost now and then: each retry re-asks only the lost ones
     sim._rng.seed(5)
