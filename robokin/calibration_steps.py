@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from drivers.control_table import Register
+from drivers.errors import CommunicationError
 from drivers.joints import JointMapping
 from robokin.calibration import (
     SERVO_FRAME_REGISTERS,
@@ -41,6 +42,10 @@ from robokin.spec import DIRECTION_MIN_MOVE_M, DIRECTION_MIN_MOVE_RAD, ArmSpec, 
 
 SAMPLE_PERIOD_S = 0.02
 """The range step reads every joint about this often (a hand cannot turn a joint half a turn in 20 ms)."""
+MISSED_READS = 10
+"""Failed reads in a row (each already retried by the driver) that end the range step."""
+LONG_GAP_S = 0.25
+"""A longer time between two good reads of the range step is worth a warning (a fast hand turns a joint far)."""
 
 
 # ------------------------------------------------------------------------------------------------ helpers
@@ -203,20 +208,52 @@ def step_direction(job: CalibrationJob, pose: CalibrationPose) -> Calibration:
 
 def track_range(job: CalibrationJob, stop: Callable[[], bool],
                 show: Callable[[dict[str, RangeTracker]], None] | None = None) -> dict[str, RangeTracker]:
-    """Read every joint until ``stop()``, tracking each one's continuous tick range (wrap-aware)."""
+    """Read every joint until ``stop()``, tracking each one's continuous tick range (wrap-aware). A read that
+    fails (the driver already retried it: a USB stall, a lost reply) costs that sample; :data:`MISSED_READS` in
+    a row raise. A gap long enough that a joint may have turned half a turn unseen adds a warning."""
     first = job.read_ticks(samples=1)
     trackers = {j.name: RangeTracker(first[m.servo_id], full_turn(m.model)) for j, m in zip(job.spec.joints, job.base)}
+    gaps = _ReadGaps()
     while not stop():
         t0 = time.monotonic()
-        ticks = job.read_ticks(samples=1)
-        for j, m in zip(job.spec.joints, job.base):
-            trackers[j.name].update(ticks[m.servo_id])
-        if show is not None:
-            show(trackers)
+        ticks = gaps.read(job)
+        if ticks is not None:
+            for j, m in zip(job.spec.joints, job.base):
+                trackers[j.name].update(ticks[m.servo_id])
+            if show is not None:
+                show(trackers)
         rest = SAMPLE_PERIOD_S - (time.monotonic() - t0)
         if rest > 0:
             time.sleep(rest)
+    if gaps.longest_s > LONG_GAP_S:
+        job.warnings.append(f"range: the servos went unread for {gaps.longest_s:.2f} s ({gaps.missed} failed "
+                            "read(s)); a joint turned half a turn or more in that time has a wrong range: look at "
+                            "the ranges, run --step range again if one is off")
     return trackers
+
+
+class _ReadGaps:
+    """Present Position reads that tolerate a few failures, with the longest time between two good ones."""
+
+    def __init__(self) -> None:
+        self.last_ok_s = time.monotonic()
+        self.longest_s = 0.0
+        self.missed = 0
+        self._in_a_row = 0
+
+    def read(self, job: CalibrationJob) -> dict[int, int] | None:
+        try:
+            ticks = job.read_ticks(samples=1)
+        except CommunicationError:
+            self.missed += 1
+            self._in_a_row += 1
+            if self._in_a_row >= MISSED_READS:
+                raise
+            return None
+        now = time.monotonic()
+        self.longest_s = max(self.longest_s, now - self.last_ok_s)
+        self.last_ok_s, self._in_a_row = now, 0
+        return ticks
 
 
 def step_range(job: CalibrationJob, trackers: dict[str, RangeTracker]) -> Calibration:

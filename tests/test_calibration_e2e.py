@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import queue
+import signal
 import subprocess
 import sys
 import threading
@@ -25,6 +26,7 @@ import yaml
 
 from robokin.arm import load_arm
 from robokin.simulated import Hand
+from tests.bus_helpers import PatientPacketHandler
 from tests.conftest import CONFIGS, ROOT
 from tests.test_cli_bus import read4, sim_bus_process
 from tests.trace_helpers import WRITES, load_trace
@@ -44,6 +46,7 @@ calibration:
 REACH_DEG = (30, 30, -30, 30)
 SWEEP_S = 4.0
 GUARD_S = 120.0
+STALL_S = 0.4  # longer than the driver's three tries of a read
 """Hang guards only (never timing assertions): how long to wait for a process or a trace record at most."""
 
 
@@ -97,7 +100,7 @@ def present_ticks(link: str) -> dict[int, int]:
     port = sdk.PortHandler(link)
     assert port.openPort() and port.setBaudRate(1_000_000)
     try:
-        ph = sdk.PacketHandler(2.0)
+        ph = PatientPacketHandler(2.0)
         raw = {sid: read4(ph, port, sid, PRESENT_POSITION) for sid in IDS.values()}
     finally:
         port.closePort()
@@ -136,6 +139,7 @@ class Bus:
     hand: str
     trace: Path
     mount: Mounting
+    proc: subprocess.Popen  # the sim-bus process (a stall is a SIGSTOP of it)
 
 
 @contextmanager
@@ -143,8 +147,8 @@ def mounted_omx(where: Path, mount: Mounting, config: Path = OMX):
     """``robokin sim-bus CONFIG --link L --mounting M.yaml --hand H --trace T``; every joint at true 0."""
     link, hand, trace = str(where / "omx"), str(where / "hand"), where / "trace.jsonl"
     m = mount.write(where / "mount.yaml")
-    with sim_bus_process(link, "--mounting", str(m), "--hand", hand, "--trace", str(trace), config=str(config)):
-        yield Bus(link, hand, trace, mount)
+    with sim_bus_process(link, "--mounting", str(m), "--hand", hand, "--trace", str(trace), config=str(config)) as proc:
+        yield Bus(link, hand, trace, mount, proc)
 
 
 def omx_config(where: Path) -> Path:
@@ -306,6 +310,17 @@ def stepped_sweep(bus: Bus, step_deg: float = 30.0) -> None:
             wait_reads(bus.trace, since, 2)
 
 
+def stall_the_bus(bus: Bus, stall_s: float) -> None:
+    """Once the step is reading, stop the sim-bus process for ``stall_s`` (the host's requests queue up
+    unanswered, as behind a stalled USB adapter), then let it run on."""
+    wait_reads(bus.trace, len(load_trace(bus.trace)), 2)
+    bus.proc.send_signal(signal.SIGSTOP)
+    try:
+        time.sleep(stall_s)
+    finally:
+        bus.proc.send_signal(signal.SIGCONT)
+
+
 def test_guided_calibration_through_a_pipe_while_the_hand_poses_the_arm(tmp_path):
     """No --step: the prompts on stderr, Enter on stdin, the hand posing the arm between them."""
     cfg = omx_config(tmp_path)
@@ -340,6 +355,7 @@ def test_guided_calibration_through_a_pipe_while_the_hand_poses_the_arm(tmp_path
             assert robokin("sim-hand", bus.hand, "pose", *REACH_DEG).returncode == 0
             enter()
             prompt("3/4 range")
+            stall_the_bus(bus, STALL_S)  # a USB stall while the step reads: it keeps reading after it
             stepped_sweep(bus)
             proc.stdin.close()  # Enter, and the end of the input
             out = proc.stdout.read()
@@ -353,6 +369,9 @@ def test_guided_calibration_through_a_pipe_while_the_hand_poses_the_arm(tmp_path
                 proc.wait()
         assert proc.returncode == 0, seen
         assert any(s.startswith("4/4 saved") for s in seen) and "host-side only" in out
+        reads = position_reads(bus.trace, 0)
+        assert max(np.diff(reads)) >= STALL_S  # the servos saw the stall (bus time)
+        assert any("went unread for" in s for s in seen), seen  # and the step said so
         saved = yaml.safe_load(cal.read_text())
         assert saved["steps"] == ["zero", "direction", "range"]
         assert_found({"joints": saved["joints"]}, GUIDED)
