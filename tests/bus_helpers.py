@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -61,3 +62,37 @@ def host_bus(servos: list[SimServo], protocol: int = 2, faults: Faults | None = 
 
 def packet_handler(protocol: int = 2) -> sdk.PacketHandler:
     return sdk.PacketHandler(float(protocol))
+
+
+SDK_PATIENCE_S = 0.5
+"""How long :class:`PatientPacketHandler` repeats a request that got no (or a corrupt) reply, as the driver does
+(``drivers.bus.RETRY_WINDOW_S``): this VM freezes a process for up to ~0.3 s now and then, far longer than the
+SDK's ~35 ms status timeout, and a served bus on a pty or socket is two processes."""
+
+
+class PatientPacketHandler:
+    """The SDK's own packet handler, unchanged, whose ``…TxRx`` requests are repeated after a timeout or a
+    corrupt reply: at least three tries and for :data:`SDK_PATIENCE_S`. A wrong answer is never repeated (the
+    test sees it); every other method (``syncWriteTxOnly``, ``ping``, … and the Group* classes' calls) passes
+    through as it is."""
+
+    def __init__(self, protocol: float = 2.0, patience_s: float = SDK_PATIENCE_S) -> None:
+        self._ph = sdk.PacketHandler(protocol)
+        self.patience_s = patience_s
+
+    def __getattr__(self, name: str):
+        fn = getattr(self._ph, name)
+        if not name.endswith("TxRx"):
+            return fn
+
+        def patient(*args):
+            t0, tries = time.monotonic(), 0
+            while True:
+                out = fn(*args)  # (result, error) or (data, result, error)
+                tries += 1
+                if out[-2] not in (sdk.COMM_RX_TIMEOUT, sdk.COMM_RX_CORRUPT):
+                    return out
+                if tries >= 3 and time.monotonic() - t0 >= self.patience_s:
+                    return out
+
+        return patient

@@ -14,7 +14,7 @@ import dynamixel_sdk as sdk
 import pytest
 
 from robokin.cli import run
-from tests.bus_helpers import make_servos, sim_url
+from tests.bus_helpers import PatientPacketHandler, make_servos, sim_url
 from tests.conftest import CONFIGS, ROOT
 
 OMX = str(CONFIGS / "openmanipulator_x.yaml")
@@ -86,15 +86,13 @@ def test_bus_cli_errors_are_one_line(capsys, argv, code, needle):
     assert got == code and needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
 
-def read4(ph: sdk.PacketHandler, port: sdk.PortHandler, sid: int, address: int, tries: int = 3) -> int:
-    """A 4-byte read by the SDK, retried as the driver does: on a loaded machine the pty's kernel worker can
-    hold a request past the SDK's ~35 ms status timeout now and then (a wrong or missing answer still fails)."""
-    for _ in range(tries):
-        value, result, error = ph.read4ByteTxRx(port, sid, address)
-        if result == sdk.COMM_SUCCESS:
-            assert error == 0
-            return value
-    raise AssertionError(f"servo {sid}: no answer in {tries} tries")
+def read4(ph: PatientPacketHandler, port: sdk.PortHandler, sid: int, address: int) -> int:
+    """A 4-byte read by the SDK (``ph`` repeats it after a timeout, as the driver does; a wrong or missing
+    answer still fails)."""
+    value, result, error = ph.read4ByteTxRx(port, sid, address)
+    assert result == sdk.COMM_SUCCESS, f"servo {sid}: no answer ({ph.getTxRxResult(result)})"
+    assert error == 0
+    return value
 
 
 def test_sim_bus_over_a_pty_with_the_sdks_own_port_handler(tmp_path):
@@ -102,7 +100,7 @@ def test_sim_bus_over_a_pty_with_the_sdks_own_port_handler(tmp_path):
     with sim_bus_process(link):
         port = sdk.PortHandler(link)  # the SDK's own class, unchanged
         assert port.openPort() and port.setBaudRate(1_000_000)
-        ph = sdk.PacketHandler(2.0)
+        ph = PatientPacketHandler(2.0)  # the SDK's, its requests repeated after a timeout (a frozen VM)
         found, result = ph.broadcastPing(port)
         assert result == sdk.COMM_SUCCESS and sorted(found) == [11, 12, 13, 14]
         assert ph.write1ByteTxRx(port, 12, 64, 1) == (sdk.COMM_SUCCESS, 0)

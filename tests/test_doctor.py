@@ -17,7 +17,7 @@ import robokin.doctor
 from drivers.control_table import Register
 from drivers.usb import PortAccess, PortKind, describe_adapter, port_access, read_latency_timer_ms
 from robokin.doctor import Level, access_finding, check_latency, diagnose, latency_warning
-from tests.bus_helpers import make_servos, sim_url
+from tests.bus_helpers import PatientPacketHandler, make_servos, sim_url
 from tests.conftest import CONFIGS
 from tests.test_cli_bus import cli, sim_bus_process
 
@@ -49,7 +49,7 @@ def _sdk_read1(link: str, sid: int, address: int, tries: int = 3) -> int:
     port = _sdk_port(link)
     try:
         for _ in range(tries):
-            value, result, _error = sdk.PacketHandler(2.0).read1ByteTxRx(port, sid, address)
+            value, result, _error = PatientPacketHandler(2.0).read1ByteTxRx(port, sid, address)
             if result == sdk.COMM_SUCCESS:
                 return value
         raise AssertionError(f"servo {sid}: no answer in {tries} tries")

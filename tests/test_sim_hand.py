@@ -18,6 +18,7 @@ from robokin.cli import run
 from robokin.config import load_arm_spec
 from robokin.sim_hand import Hand, HandError, HandServer
 from robokin.simulated import Shafts, sim_bus_for
+from tests.bus_helpers import PatientPacketHandler
 from tests.conftest import CONFIGS, ROOT
 from tests.test_cli_bus import OMX, sim_bus_process
 
@@ -49,7 +50,7 @@ def test_pose_turns_the_shafts_and_a_servo_with_torque_resists(tmp_path):
     with sim_bus_process(link, "--hand", hand):
         done = sim_hand(hand, "pose", "30", "-20", "10.5", "5")
         assert done.returncode == 0, done.stderr
-        port, ph = open_port(link), sdk.PacketHandler(2.0)
+        port, ph = open_port(link), PatientPacketHandler(2.0)
         want = [round(2048 + q * TICKS_PER_DEG) for q in (30, -20, 10.5, 5)]
         assert [present(port, ph, i) for i in (11, 12, 13, 14)] == want
         assert ph.write4ByteTxRx(port, 12, 116, want[1] & 0xFFFFFFFF) == (sdk.COMM_SUCCESS, 0)
@@ -97,7 +98,7 @@ def test_sweep_goes_through_the_whole_range_and_back(tmp_path):
     link, hand = str(tmp_path / "omx"), str(tmp_path / "hand")
     spec = load_arm_spec(OMX)
     with sim_bus_process(link, "--hand", hand, "--rate", "0.25"):
-        port, ph = open_port(link), sdk.PacketHandler(2.0)
+        port, ph = open_port(link), PatientPacketHandler(2.0)
         seen: dict[int, list[int]] = {i: [] for i in (11, 12, 13, 14)}
         proc = subprocess.Popen([sys.executable, "-m", "robokin", "sim-hand", hand, "sweep", "--duration", "1"],
                                 cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -13,6 +13,7 @@ import dynamixel_sdk as sdk
 import serial
 
 from drivers.port import URLPortHandler
+from tests.bus_helpers import PatientPacketHandler
 from tests.conftest import ROOT
 from tests.test_cli_bus import OMX, sim_bus_process
 from tests.trace_helpers import goal_stream, load_trace
@@ -42,7 +43,7 @@ def test_tcp_listen_loses_no_packet_when_the_client_flushes_both_queues(tmp_path
     tcp, trace = free_port(), str(tmp_path / "trace.jsonl")
     with sim_bus_process(None, "--listen", f"tcp://127.0.0.1:{tcp}", "--trace", trace):
         port = open_url(f"socket://127.0.0.1:{tcp}")
-        ph = sdk.PacketHandler(2.0)
+        ph = PatientPacketHandler(2.0)
         found, result = ph.broadcastPing(port)
         assert result == sdk.COMM_SUCCESS and sorted(found) == [11, 12, 13, 14]
         goals = [2048 + k for k in range(100)]
@@ -64,7 +65,7 @@ def test_mounting_puts_true_joint_values_at_the_mountings_ticks(tmp_path):
     with sim_bus_process(link, "--hand", hand, "--mounting", str(mount)):
         port = sdk.PortHandler(link)
         assert port.openPort() and port.setBaudRate(1_000_000)
-        ph = sdk.PacketHandler(2.0)
+        ph = PatientPacketHandler(2.0)
         assert [ph.read4ByteTxRx(port, i, 132)[0] for i in (11, 12, 13)] == [1000, 2048, 3000]  # true zero
         done = subprocess.run([sys.executable, "-m", "robokin", "sim-hand", hand, "pose", "20", "0", "-10", "0"],
                               cwd=ROOT, capture_output=True, text=True, timeout=60)

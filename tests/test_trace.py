@@ -10,7 +10,7 @@ import numpy as np
 
 from drivers.control_table import Register
 from drivers.sim import Faults
-from tests.bus_helpers import make_servos, packet_handler, sdk_port, sim_url
+from tests.bus_helpers import PatientPacketHandler, make_servos, packet_handler, sdk_port, sim_url
 from tests.test_cli_bus import sim_bus_process
 from tests.trace_helpers import goal_stream, load_trace
 
@@ -95,7 +95,7 @@ def test_sim_bus_trace_file_is_readable_while_the_bus_runs(tmp_path):
     with sim_bus_process(link, "--trace", trace):
         port = sdk.PortHandler(link)
         assert port.openPort() and port.setBaudRate(1_000_000)
-        ph = sdk.PacketHandler(2.0)
+        ph = PatientPacketHandler(2.0)
         goals = [2048 + 10 * k for k in range(20)]
         for g in goals:
             w = sdk.GroupSyncWrite(port, ph, 116, 4)
