@@ -51,8 +51,7 @@ def capture(session: ArmSession, rate_hz: float = DEFAULT_CAPTURE_HZ, *, duratio
     a stall of more than half a second restarts the schedule. A reply lost now and then costs that sample;
     :data:`MAX_MISSED_READS` in a row raise."""
     period = 1.0 / rate_hz
-    ts: list[float] = []
-    qs: list[np.ndarray] = []
+    samples: list[tuple[float, np.ndarray]] = []  # one append per sample: a Ctrl-C cannot split a sample
     t0 = time.monotonic()
     due = t0
     misses = 0
@@ -68,8 +67,7 @@ def capture(session: ArmSession, rate_hz: float = DEFAULT_CAPTURE_HZ, *, duratio
                 q = None
             now = time.monotonic() if q is None else session.last_read_s
             if q is not None:
-                ts.append(now - t0)
-                qs.append(q)
+                samples.append((now - t0, q))
                 if on_sample is not None:
                     on_sample(now - t0, q)
             if (stop is not None and stop.is_set()) or (duration_s is not None and now - t0 >= duration_s):
@@ -86,7 +84,8 @@ def capture(session: ArmSession, rate_hz: float = DEFAULT_CAPTURE_HZ, *, duratio
                     time.sleep(wait)
     except KeyboardInterrupt:
         pass
-    return np.array(ts), np.array(qs).reshape(len(ts), session.arm.dof)
+    t = np.array([s[0] for s in samples], dtype=float)
+    return t, np.array([s[1] for s in samples], dtype=float).reshape(len(t), session.arm.dof)
 
 
 @dataclass(frozen=True)
