@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import textwrap
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +20,18 @@ SHIPPED = sorted(CONFIGS.glob("*.yaml"))
 def arm_from_yaml(text: str) -> robokin.Arm:
     """An :class:`robokin.Arm` from inline YAML (dedented)."""
     return robokin.Arm(robokin.parse_arm_text(textwrap.dedent(text), "<test>"))
+
+
+def wait_for(cond: Callable[[], object], what: str, timeout_s: float = 30.0) -> object:
+    """``cond()``'s first truthy value, polled every 20 ms (a hang guard, not a timing assertion: ``timeout_s``
+    is far beyond what the wait needs)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        out = cond()
+        if out:
+            return out
+        time.sleep(0.02)
+    raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
 
 
 def random_q(arm: robokin.Arm, rng: np.random.Generator, margin: float = 0.0) -> np.ndarray:

@@ -9,8 +9,7 @@ from __future__ import annotations
 import io
 import re
 import shutil
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +17,7 @@ import pytest
 
 from drivers.control_table import Register
 from robokin.session import connect
-from tests.conftest import CONFIGS, ROOT
+from tests.conftest import CONFIGS, ROOT, wait_for
 
 OMX = CONFIGS / "openmanipulator_x.yaml"
 ARTIFACTS = ROOT / "tests" / "artifacts"
@@ -28,6 +27,7 @@ BROWSER_ARGS = ["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftsh
 VIEWPORT = {"width": 820, "height": 620}
 """Small enough to keep software WebGL cheap on two shared cores, large enough for the GUI panel."""
 WAIT_S = 30.0
+GOAL_POSITION = 116  # X series (ROBOTIS e-manual)
 """Upper bound for any awaited condition (a loaded two-core machine); conditions usually hold in < 1 s."""
 
 
@@ -50,16 +50,6 @@ def _launch():
     return pw, browser
 
 
-def wait_for(cond: Callable[[], object], what: str, timeout_s: float = WAIT_S) -> object:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        out = cond()
-        if out:
-            return out
-        time.sleep(0.02)
-    raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
-
-
 def servo_joints(session) -> np.ndarray:
     """Joint values straight from the simulated servos' memory (not through the panel)."""
     return np.array([m.from_ticks(session.sim.servo(m.servo_id).get(Register.PRESENT_POSITION))
@@ -67,10 +57,10 @@ def servo_joints(session) -> np.ndarray:
 
 
 def goal_writes(session, since: int) -> list:
-    """Goal Position writes (WRITE or SYNC_WRITE at address 116) the servos received after log entry ``since``."""
+    """Goal Position writes (WRITE or SYNC_WRITE at GOAL_POSITION) the servos received after log entry ``since``."""
     out = []
     for ins in list(session.sim.log)[since:]:
-        if ins.inst in (0x03, 0x83) and len(ins.params) >= 2 and ins.params[0] | ins.params[1] << 8 == 116:
+        if ins.inst in (0x03, 0x83) and len(ins.params) >= 2 and ins.params[0] | ins.params[1] << 8 == GOAL_POSITION:
             out.append(ins)
     return out
 

@@ -34,7 +34,7 @@ from tests.trace_helpers import WRITES, load_trace
 OMX = CONFIGS / "openmanipulator_x.yaml"
 IDS = {"waist": 11, "shoulder": 12, "elbow": 13, "wrist": 14}
 TICKS_PER_DEG = 4096 / 360
-PRESENT_POSITION, TURN = 132, 4096
+TORQUE_ENABLE, GOAL_POSITION, PRESENT_POSITION, TURN = 64, 116, 132, 4096  # X series (ROBOTIS e-manual)
 TARGETS_MM = [(200, 0, 100), (150, -80, 60), (180, 90, 150), (220, 40, 40), (120, -120, 120)]
 CAL_BLOCK = """
 calibration:
@@ -279,8 +279,8 @@ def calibrate_and_move(tmp_path: Path) -> None:
         assert "servo 11 (waist): Operating Mode is 3" in err
         assert f"robokin servo {bus.link} 11 set operating_mode 4" in err
         sent = [r for r in load_trace(bus.trace)[since:] if r["inst"] in WRITES]
-        torque_on = [r for r in sent if r["address"] == 64 and any(r["values"].values())]
-        goals = [r for r in sent if r["address"] == 116]
+        torque_on = [r for r in sent if r["address"] == TORQUE_ENABLE and any(r["values"].values())]
+        goals = [r for r in sent if r["address"] == GOAL_POSITION]
         assert not torque_on and not goals  # refused before anything could move
         fix = robokin("servo", bus.link, 11, "set", "operating_mode", 4)  # the fix, as a user would
         assert fix.returncode == 0, fix.stderr

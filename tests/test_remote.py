@@ -26,7 +26,7 @@ from drivers.control_table import Register
 from robokin.remote import ArmGoneError, BusyError, NotServedError, RefusedError, connect
 from robokin.remote.protocol import BadRequestError
 from robokin.session import MoveInterruptedError
-from tests.conftest import CONFIGS, ROOT
+from tests.conftest import CONFIGS, ROOT, wait_for
 from tests.test_cli_bus import sim_bus_process
 
 pytest.importorskip("zenoh")
@@ -78,16 +78,6 @@ def attach(key: str, port: int, proc: subprocess.Popen, **kw) -> robokin.remote.
         except NotServedError:
             if time.monotonic() > deadline:
                 raise
-
-
-def wait_for(pred, what: str):
-    deadline = time.monotonic() + DEADLINE_S
-    while time.monotonic() < deadline:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.02)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def in_thread(fn):

@@ -60,10 +60,11 @@ from pathlib import Path
 
 import dynamixel_sdk.port_handler as sdk_port_handler
 import numpy as np
-from soak_trace import goal_stream_report, platform_floor
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+from soak_trace import goal_stream_report, platform_floor  # noqa: E402
 
 from drivers.control_table import Register  # noqa: E402
 from drivers.errors import DriverError  # noqa: E402
@@ -355,6 +356,7 @@ def soak(args: argparse.Namespace) -> dict:
     log = open(os.path.join(tmp, "sim-bus.log"), "w+b")  # noqa: SIM115 (closed in finally)
     load_start = os.getloadavg()
     trace = Path(tmp) / "trace.jsonl"
+    servo_model = None
     proc = start_sim_bus(args.config, link, args.faults, log, str(trace))
     if args.tracemalloc:
         tracemalloc.start()
@@ -362,6 +364,7 @@ def soak(args: argparse.Namespace) -> dict:
         try:
             prepared = prepare_servos(args.config, link)
             session = connect(args.config, port=link)
+            servo_model = session.arm.spec.joints[0].servo.model  # (every servo of the soak's arm is one kind)
         except (RobokinError, DriverError) as exc:
             raise SystemExit(f"soak: cannot connect to the sim-bus: {exc}") from None
         with session:
@@ -384,7 +387,7 @@ def soak(args: argparse.Namespace) -> dict:
                 proc.kill()
                 proc.wait()
         log.close()
-        goals = goal_stream_report(trace, stats.period_s) if trace.exists() else {}
+        goals = goal_stream_report(trace, stats.period_s, servo_model) if trace.exists() and servo_model else {}
         shutil.rmtree(tmp, ignore_errors=True)
     floor = {}
     if args.floor_s > 0:

@@ -21,12 +21,19 @@ import os
 import time
 from pathlib import Path
 
-GOAL_POSITION = 116
-PRESENT_POSITION = 132
+from drivers.control_table import Register, model
 
 
-def goal_intervals(trace: Path) -> list[float]:
-    """Intervals (s, bus clock) between consecutive goal SYNC_WRITEs of one move, in trace order."""
+def position_addresses(model_name: str) -> tuple[int, int]:
+    """(Goal Position, Present Position) addresses in ``model_name``'s control table."""
+    regs = model(model_name).registers
+    return regs[Register.GOAL_POSITION].address, regs[Register.PRESENT_POSITION].address
+
+
+def goal_intervals(trace: Path, model_name: str) -> list[float]:
+    """Intervals (s, bus clock) between consecutive goal SYNC_WRITEs of one move, in trace order, on servos of
+    ``model_name`` (its control table names the addresses)."""
+    goal_address, present_address = position_addresses(model_name)
     out: list[float] = []
     last_goal_t: float | None = None
     reads_between = 0
@@ -35,20 +42,20 @@ def goal_intervals(trace: Path) -> list[float]:
         for line in f:
             rec = json.loads(line)
             inst, address = rec["inst"], rec.get("address")
-            if inst == "SYNC_WRITE" and address == GOAL_POSITION:
+            if inst == "SYNC_WRITE" and address == goal_address:
                 if last_goal_t is not None and reads_between == 1 and not other_between:
                     out.append(rec["t"] - last_goal_t)
                 last_goal_t, reads_between, other_between = rec["t"], 0, False
-            elif inst == "SYNC_READ" and address == PRESENT_POSITION:
+            elif inst == "SYNC_READ" and address == present_address:
                 reads_between += 1
             else:
                 other_between = True
     return out
 
 
-def goal_stream_report(trace: Path, period_s: float) -> dict:
-    """Deadline misses of the goal stream (intervals over 2 periods) as the servos received it."""
-    iv = goal_intervals(trace)
+def goal_stream_report(trace: Path, period_s: float, model_name: str) -> dict:
+    """Deadline misses of the goal stream (intervals over 2 periods) as the servos (``model_name``) received it."""
+    iv = goal_intervals(trace, model_name)
     misses = sorted((d for d in iv if d > 2 * period_s), reverse=True)
     return {"intervals": len(iv), "deadline_misses": len(misses),
             "deadline_miss_fraction": len(misses) / len(iv) if iv else 0.0,
