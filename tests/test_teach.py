@@ -94,8 +94,8 @@ class Lines:
 
 
 def record_process(link: str, out, *args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "robokin", "record", str(OMX), "--port", link, "-o", str(out),
-                             *args], cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+    return subprocess.Popen([sys.executable, "-X", "faulthandler", "-m", "robokin", "record", str(OMX), "--port", link,
+                             "-o", str(out), *args], cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
 
@@ -316,7 +316,14 @@ def test_ctrl_c_during_a_record_leaves_a_valid_file(tmp_path):
                 time.sleep(0.05)
             assert reads > 60
             proc.send_signal(signal.SIGINT)
-            assert proc.wait(timeout=60) == 0, "".join(err.seen)
+            try:
+                code = proc.wait(timeout=60)
+            except subprocess.TimeoutExpired:  # (seen once under heavy load): where every thread of it is
+                proc.send_signal(signal.SIGABRT)  # faulthandler prints each thread's stack on stderr
+                proc.wait(timeout=30)
+                time.sleep(0.5)
+                raise AssertionError("record still ran 60 s after SIGINT:\n" + err.everything()) from None
+            assert code == 0, "".join(err.seen)
         finally:
             if proc.poll() is None:
                 proc.kill()
