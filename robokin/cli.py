@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 from collections.abc import Sequence
 from typing import Any, NoReturn
@@ -392,5 +393,9 @@ def run(argv: Sequence[str] | None = None) -> int:
 
 
 def main() -> None:
-    """Console-script entry point."""
+    """Console-script entry point. Ctrl-C (SIGINT) stops every verb, also when robokin was started with SIGINT
+    ignored (a shell script's background job inherits that; Python then never raises KeyboardInterrupt): on a
+    robot arm, a stop that does nothing is the unsafe choice."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     sys.exit(run())

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 import threading
 from pathlib import Path
@@ -96,8 +97,13 @@ def _capture(session: ArmSession, args: argparse.Namespace) -> tuple[np.ndarray,
     threading.Thread(target=wait_enter, daemon=True).start()
     until = f" for {args.duration:g} s" if args.duration else ""
     _say(f"recording at {args.rate:g} Hz{until}: move the arm; Enter or Ctrl-C stops")
-    t, q = capture(session, args.rate, duration_s=args.duration, stop=stop)
-    return t, q
+    if threading.current_thread() is not threading.main_thread():  # (signals reach the main thread only)
+        return capture(session, args.rate, duration_s=args.duration, stop=stop)
+    old = signal.signal(signal.SIGINT, lambda _s, _f: stop.set())  # Ctrl-C ends the capture, never mid-packet
+    try:
+        return capture(session, args.rate, duration_s=args.duration, stop=stop)
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def _warn_outside_limits(arm: Arm, motion: Motion) -> None:

@@ -94,9 +94,12 @@ class Lines:
 
 
 def record_process(link: str, out, *args: str) -> subprocess.Popen:
+    """``robokin record`` started with SIGINT ignored, as a shell script's background job inherits it (Ctrl-C
+    must still stop it)."""
     return subprocess.Popen([sys.executable, "-X", "faulthandler", "-m", "robokin", "record", str(OMX), "--port", link,
                              "-o", str(out), *args], cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
 
 
 def goal_stream(sim, since: int = 0) -> tuple[np.ndarray, np.ndarray]:
