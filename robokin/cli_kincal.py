@@ -18,7 +18,6 @@ from robokin.config import load_arm_spec
 from robokin.console import console
 from robokin.errors import ConfigError
 from robokin.kincal import Errors, FitMode, KinematicFit, calibrate, dh_table, positions, synthetic_samples
-from robokin.kincal_io import corrected_config, read_samples, samples_csv, write_atomic
 from robokin.spec import ArmSpec
 
 
@@ -86,6 +85,8 @@ def _fit_json(spec: ArmSpec, fit: KinematicFit, output: str | None) -> dict[str,
 
 def cmd_calibrate_kinematics(args: argparse.Namespace) -> int:
     spec = load_arm_spec(args.config)
+    from robokin.kincal_io import corrected_config, read_samples, write_atomic  # ruamel: only these verbs
+
     samples = read_samples(args.samples, spec)
     if args.output:
         _writable(args.output, "-o")
@@ -152,6 +153,8 @@ def cmd_sample_kinematics(args: argparse.Namespace) -> int:
     _same_joints(spec, true_spec, args.true)
     _writable(args.output, "-o")
     q, p_m = synthetic_samples(spec, true_spec, args.count, args.noise * 1e-3, seed=args.seed)
+    from robokin.kincal_io import samples_csv, write_atomic
+
     write_atomic(args.output, samples_csv(spec, q, p_m))
     m_per, lu = spec.length_unit.to_si, spec.length_unit.value
     model = Errors.of(positions(spec, dh_table(spec), q) - p_m)

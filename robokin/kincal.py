@@ -22,7 +22,6 @@ from dataclasses import dataclass, replace
 from enum import Enum
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from robokin.errors import RobokinError
 from robokin.spec import ArmSpec, Convention
@@ -355,6 +354,8 @@ def calibrate(spec: ArmSpec, Q: np.ndarray, P_m: np.ndarray, fit: FitMode = FitM
     def jacobian(x: np.ndarray) -> np.ndarray:
         _, J = position_jacobian(spec, table(x), Qf)
         return J[:, :, rows, cols].reshape(-1, len(free))
+
+    from scipy.optimize import least_squares  # here, not at import: every CLI verb imports this module
 
     x0 = np.zeros(len(free))
     sol = least_squares(residual, x0, jac=jacobian, method="lm", x_scale=1.0 / _scale(spec, free),

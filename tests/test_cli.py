@@ -125,3 +125,12 @@ def test_console_script_and_module_entry_points():
     r = subprocess.run([sys.executable, "-m", "robokin", "check", "/nonexistent.yaml"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+def test_the_cli_loads_the_fitting_libraries_only_for_the_verbs_that_fit():
+    """Every `robokin` verb is a process that imports the CLI: scipy.optimize and ruamel.yaml (the kinematic
+    calibration's, ~0.5 s on a small machine) load only when calibrate-kinematics or sample-kinematics runs."""
+    code = ("import sys; import robokin.cli; "
+            "print(sorted(m for m in ('scipy.optimize', 'ruamel.yaml', 'robokin.kincal_io') if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr
