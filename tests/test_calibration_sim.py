@@ -108,7 +108,9 @@ def reads_seen(sim) -> int:
 
 
 def wait_reads(sim, n: int = 2, guard_s: float = 120.0) -> None:
-    """Block until the host has sent ``n`` more sync reads (a hang guard, not a timing assertion)."""
+    """Block until the host has sent ``n`` more sync reads (a hang guard, not a timing assertion). The simulated
+    bus logs an instruction and computes its reply under one lock, so one read logged after a pose was set
+    answered with that pose."""
     start = reads_seen(sim)
     deadline = time.monotonic() + guard_s
     while reads_seen(sim) < start + n:
@@ -139,10 +141,10 @@ def range_step(monkeypatch, sim, mount, poses, *argv: str) -> tuple[int, dict | 
 
     def hand() -> None:
         try:
-            wait_reads(sim)
+            wait_reads(sim)  # the step is reading
             for q in poses:
                 mount.set_q(q)
-                wait_reads(sim)
+                wait_reads(sim, 1)  # the step has read this pose (it takes each reply before its next read)
         except Exception as exc:  # reported below; Enter is sent anyway so the step ends
             errors.append(exc)
         finally:
@@ -347,7 +349,7 @@ def test_guided_calibration_with_a_person_at_the_keyboard(monkeypatch, omx_confi
                 wait_for_step(cal, "direction")
                 for q in sweep_poses(spec, step_deg=40.0):
                     mount.set_q(q)
-                    wait_reads(sim)
+                    wait_reads(sim, 1)
             except Exception as exc:
                 errors.append(exc)
             finally:
