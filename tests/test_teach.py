@@ -209,13 +209,32 @@ def check_passage(q: np.ndarray, xyz_m: np.ndarray) -> None:
     assert np.min(np.linalg.norm(ARM.fk(q)[:, :3, 3] - xyz_m, axis=1)) <= 0.001  # and the tool point
 
 
+def replay_in_process(path, out: dict) -> None:
+    """The taught file on an in-process bus from yet another pose, twice in a row: the report and the goal
+    stream in ``out`` (or what failed in ``out["error"]``; run in a thread beside the replay over the pty)."""
+    try:
+        with connect(OMX, sim=True) as session:
+            by_hand_in_process(session.sim, (35.0, -25.0, 40.0, -10.0))
+            out["report"] = play_motion(session, load_motion(path), loops=2)
+            out["goals"] = goal_stream(session.sim)
+    except BaseException as exc:  # reported by the test thread
+        out["error"] = exc
+
+
 def test_teach_by_hand_edit_and_replay_from_another_pose(tmp_path):
+    beside: dict = {}
     with sim_bus(tmp_path) as (link, hand, trace):
         path, xyz_m = teach(tmp_path, hand, link)
-        by_hand(hand, (-30.0, 20.0, -20.0, 0.0))  # replay from another pose (torque is still off)
-        since = load_trace(trace)[-1]["t"]
-        r = subprocess.run([sys.executable, "-m", "robokin", "play", str(path), str(OMX), "--port", link, "--json"],
-                           cwd=ROOT, capture_output=True, text=True, timeout=120)
+        # the same file on an in-process bus (its own simulated servos), at the same time as the replay here
+        twice = threading.Thread(target=replay_in_process, args=(path, beside))
+        twice.start()
+        try:
+            by_hand(hand, (-30.0, 20.0, -20.0, 0.0))  # replay from another pose (torque is still off)
+            since = load_trace(trace)[-1]["t"]
+            r = subprocess.run([sys.executable, "-m", "robokin", "play", str(path), str(OMX), "--port", link,
+                                "--json"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+        finally:
+            twice.join(timeout=300)
         assert r.returncode == 0, r.stderr
         data = json.loads(r.stdout)
         assert set(data) == {"completed", "keyframes", "duration_s", "max_velocity_ratio", "max_acceleration_ratio",
@@ -229,14 +248,13 @@ def test_teach_by_hand_edit_and_replay_from_another_pose(tmp_path):
         assert np.all(np.max(np.abs(np.diff(q, axis=0)), axis=0) < np.radians(3))  # no jump anywhere
         check_passage(q, xyz_m)
         assert_within_limits(t, q, min_windows=20)
-    # the same file on an in-process bus, twice in a row
-    with connect(OMX, sim=True) as session:
-        by_hand_in_process(session.sim, (35.0, -25.0, 40.0, -10.0))
-        rep = play_motion(session, load_motion(path), loops=2)
-        assert rep.completed and rep.loops == 2 and all(k.reached for k in rep.keyframes)
-        t, q = goal_stream(session.sim)
-        check_passage(q, xyz_m)
-        assert_within_limits(t, q, min_windows=20)
+    # the in-process bus, twice in a row
+    assert not twice.is_alive() and "error" not in beside, beside.get("error")
+    rep = beside["report"]
+    assert rep.completed and rep.loops == 2 and all(k.reached for k in rep.keyframes)
+    t, q = beside["goals"]
+    check_passage(q, xyz_m)
+    assert_within_limits(t, q, min_windows=20)
 
 
 def test_play_refuses_before_anything_moves(tmp_path, capsys):
