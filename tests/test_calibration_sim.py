@@ -16,7 +16,8 @@ import os
 import sys
 import threading
 import time
-from contextlib import contextmanager, redirect_stdout
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -94,10 +95,46 @@ def mounted_omx(config: Path, zero_deg=None, direction=None):
         unregister(name)
 
 
+_OUT_LOCK = threading.Lock()
+_OUT: dict[int, io.StringIO] = {}  # thread id → where that thread's CLI output goes
+
+
+class _ThreadStdout(io.TextIOBase):
+    """``sys.stdout`` while a :func:`cli` call runs: each calling thread's output goes to its own buffer (one
+    process-wide redirect would tangle two threads' calls); any other thread's goes where it went before."""
+
+    def __init__(self, through) -> None:
+        self.through = through
+
+    def _target(self):
+        return _OUT.get(threading.get_ident(), self.through)
+
+    def write(self, s: str) -> int:
+        return self._target().write(s)
+
+    def flush(self) -> None:
+        self._target().flush()
+
+
+@contextmanager
+def thread_stdout(buf: io.StringIO) -> Iterator[None]:
+    with _OUT_LOCK:
+        if not _OUT:
+            sys.stdout = _ThreadStdout(sys.stdout)
+        _OUT[threading.get_ident()] = buf
+    try:
+        yield
+    finally:
+        with _OUT_LOCK:
+            del _OUT[threading.get_ident()]
+            if not _OUT:
+                sys.stdout = sys.stdout.through
+
+
 def cli(*argv: str) -> tuple[int, dict | None]:
-    """Run the CLI in-process; (exit code, parsed JSON stdout or None)."""
+    """Run the CLI in-process (from any thread); (exit code, parsed JSON stdout or None)."""
     buf = io.StringIO()
-    with redirect_stdout(buf):
+    with thread_stdout(buf):
         code = run([str(a) for a in argv])
     text = buf.getvalue()
     return code, (json.loads(text) if text.strip().startswith("{") else None)
@@ -187,8 +224,34 @@ def calibrate_all(monkeypatch, cfg: Path, url: str, sim, mount) -> dict:
     return out
 
 
+def uncalibrated_misses(truth, out: dict) -> None:
+    """The same mounting, the config alone: ``move`` to every target; the true misses (mm, inf where the move
+    failed) in ``out["misses"]``, or what failed in ``out["error"]`` (run in a thread beside the calibration)."""
+    try:
+        with mounted_omx(OMX) as (url, sim, mount):
+            misses = []
+            for target in TARGETS_MM:
+                code, _ = cli("move", OMX, *target, "--port", url, "--json")
+                misses.append(true_miss_mm(truth, mount, target) if code == 0 else math.inf)
+            out["misses"] = misses
+    except BaseException as exc:  # reported by the test thread
+        out["error"] = exc
+
+
 def test_calibrated_moves_land_on_the_true_targets_and_uncalibrated_ones_miss(monkeypatch, omx_config, tmp_path):
     truth = load_arm(OMX)  # the true kinematics: the config's DH table
+    plain: dict = {}  # the same mounting with the config alone, on a second simulated bus at the same time
+    beside = threading.Thread(target=uncalibrated_misses, args=(truth, plain))
+    beside.start()
+    try:
+        calibrate_and_move(monkeypatch, omx_config, truth)
+    finally:
+        beside.join(timeout=300)
+    assert not beside.is_alive() and "error" not in plain, plain.get("error")
+    assert min(plain["misses"]) > 20.0, plain["misses"]
+
+
+def calibrate_and_move(monkeypatch, omx_config: Path, truth) -> None:
     with mounted_omx(omx_config) as (url, sim, mount):
         out = calibrate_all(monkeypatch, omx_config, url, sim, mount)
         for name, j in out["joints"].items():  # the hidden zeros come back to a tick
@@ -202,12 +265,6 @@ def test_calibrated_moves_land_on_the_true_targets_and_uncalibrated_ones_miss(mo
             code, rep = cli("move", omx_config, *target, "--port", url, "--json")  # calibration.file by default
             assert code == 0 and rep["reached"], rep
             assert true_miss_mm(truth, mount, target) < 2.0
-    with mounted_omx(OMX) as (url, sim, mount):  # the same mounting, the config alone
-        misses = []
-        for target in TARGETS_MM:
-            code, _ = cli("move", OMX, *target, "--port", url, "--json")
-            misses.append(true_miss_mm(truth, mount, target) if code == 0 else math.inf)
-        assert min(misses) > 20.0, misses
 
 
 def test_check_write_servos_and_refusals(monkeypatch, omx_config, tmp_path):
