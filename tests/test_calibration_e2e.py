@@ -167,21 +167,22 @@ def max_sweep_step_ticks(reads_t: list[float]) -> float:
 
 def hold_the_ends(bus: Bus, step: subprocess.Popen | None = None) -> None:
     """The hand holds every joint at its lower limit, at 0, at its upper limit and at 0 again, each until the
-    range step has read it twice: a sweep read every 20 ms can turn back between two reads, short of a limit.
+    range step has read it three times: a sweep read every 20 ms can turn back between two reads, short of a limit.
     Each hop is less than half a turn, so the step can tell which way the shafts went."""
     hand = Hand(bus.hand)
     joints = hand.info()["joints"]
     for q in ([j["lower"] for j in joints], [0.0] * len(joints), [j["upper"] for j in joints], [0.0] * len(joints)):
         since = len(load_trace(bus.trace))
         assert hand.pose(q).held == ()
-        wait_reads(bus.trace, since, 2, step)
+        wait_reads(bus.trace, since, 3, step)  # (the reply to the first can be lost after the servos got it)
 
 
 def range_step_while_sweeping(cfg: Path, bus: Bus, cal: Path) -> dict:
     """``calibrate --step range`` in a child process while ``sim-hand sweep`` moves every joint through its
     limits; Enter (stdin) ends the step once the sweep is done. A range is only defined when the shaft turns
-    less than half a turn between two reads: the trace says whether a stalled host broke that, and then the
-    step is run again (as a person would)."""
+    less than half a turn between two reads: the trace and the step's warnings say whether a stalled host broke
+    that, and then the step is run again (as a person would)."""
+    seen: list = []
     for _ in range(3):
         since = len(load_trace(bus.trace))
         step = subprocess.Popen([sys.executable, "-m", "robokin", "calibrate", str(cfg), "--port", bus.link,
@@ -198,9 +199,14 @@ def range_step_while_sweeping(cfg: Path, bus: Bus, cal: Path) -> dict:
                 step.kill()
                 step.wait()
         assert step.returncode == 0, err
-        if max_sweep_step_ticks(position_reads(bus.trace, since)) < 0.8 * TURN / 2:
-            return json.loads(out)
-    raise AssertionError("three range steps in a row read the sweeping arm too seldom (a stalled host)")
+        result = json.loads(out)
+        # the servos' side (reads received) and the host's (the step's own warning when its good reads were far
+        # apart: replies can be lost after the servos got the read)
+        unread = [w for w in result["warnings"] if "went unread" in w]
+        if max_sweep_step_ticks(position_reads(bus.trace, since)) < 0.8 * TURN / 2 and not unread:
+            return result
+        seen.append(unread or "a gap between the reads the servos received")
+    raise AssertionError(f"three range steps in a row read the sweeping arm too seldom (a stalled host): {seen}")
 
 
 def assert_found(out: dict, mount: Mounting) -> None:
@@ -268,7 +274,7 @@ def calibrate_and_move(tmp_path: Path) -> None:
         waist = out["joints"]["waist"]
         lo, hi = waist["range_ticks"]  # one range across the seam, not two pieces at 0 and 4095
         assert lo < MAIN.zero_tick("waist") < TURN <= hi
-        assert waist["range"] == pytest.approx([-162, 162], abs=0.1)  # the limits, read across the seam
+        assert waist["range"] == pytest.approx([-162, 162], abs=0.1), out  # the limits, read across the seam
         assert any(w.startswith("waist: the range") and "seam" in w for w in out["warnings"])
 
         # a one-turn servo cannot drive across its seam: the connect check refuses first and names the fix
