@@ -234,8 +234,8 @@ class DynamixelBus:
         return self.model_of(servo_id).reg(register)
 
     # ---------------------------------------------------------------------------------------------- instructions
-    def ping(self, servo_id: int) -> tuple[int, int]:
-        """(model number, firmware version) of ``servo_id``."""
+    def ping(self, servo_id: int, retries: int | None = None) -> tuple[int, int]:
+        """(model number, firmware version) of ``servo_id``; ``retries`` overrides the bus's (and its window)."""
         port = self._require()
 
         def once() -> tuple[int, int]:
@@ -243,7 +243,7 @@ class DynamixelBus:
             self._check(result, error & 0x7F if self.protocol == 2 else error, servo_id, "ping")
             return number, self._firmware(servo_id)
 
-        return self._retry(once)
+        return self._retry(once, retries=retries)
 
     def _firmware(self, servo_id: int) -> int:
         """Firmware Version (address 6 on Protocol 2.0, 2 on 1.0); 0 if it cannot be read."""
@@ -288,8 +288,8 @@ class DynamixelBus:
         found: dict[int, ModelSpec] = {}
         for sid, name in expected.items():
             want = model(name)
-            try:
-                number, _ = self.ping(sid)
+            try:  # (once one servo stayed silent through the retry window, a stall is not why the next is)
+                number, _ = self.ping(sid, retries=self.retries if missing else None)
             except (NoReplyError, CorruptReplyError):
                 missing.append(sid)
                 continue

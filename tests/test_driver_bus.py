@@ -114,6 +114,13 @@ def test_connect_lists_every_missing_and_wrong_servo():
         err = info.value
         assert err.missing == [7, 8] and err.wrong == {2: ("XM540-W270", "XM430-W350")}
         assert "no answer from ids 7, 8" in str(err) and "id 2 is a XM430-W350, configured as XM540-W270" in str(err)
+        # the first silent id is asked for the whole retry window, the later ones `retries` times more
+        bus.retries, bus.retry_window_s = 2, 1.0
+        n = len(sim.log)
+        with pytest.raises(ServoMismatchError):
+            bus.connect({7: "XM430-W350", 8: "XM430-W350", 9: "XM430-W350"})
+        pings = [ins.servo_id for ins in list(sim.log)[n:] if ins.inst == 0x01]
+        assert pings.count(7) > 3 and pings.count(8) == pings.count(9) == 3, pings
 
 
 def test_sync_write_sync_read_fast_and_bulk(arm):
