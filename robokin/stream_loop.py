@@ -2,8 +2,10 @@
 
 Each cycle waits for the period, advances the plan by the time since the last goal went out
 (:class:`robokin.streaming.PlanClock`), sends the goal with SYNC_WRITE (one WRITE per servo on Protocol 1.0) and
-reads the positions back once, without retry, inside a budget of the cycle. A servo that stays silent for
-:data:`MISSED_READS` cycles or raises a hardware alert, or a joint that does not follow
+reads the positions back once, without retry, inside a budget of the cycle. While no servo answers at all the
+plan slows to a standstill on its path and goes on when they answer again (:data:`BUS_SILENT_S`). A servo that
+stays silent for :data:`MISSED_READS` cycles while others answer or raises a hardware alert, or a joint that
+does not follow
 (:mod:`robokin.monitor`), stops the plan: the other joints decelerate along it and hold, a blocked joint holds
 where it stuck, and :class:`~robokin.move_report.MotionError` names the servo. After the last goal the joints
 settle and arrival is judged from the read-back (:mod:`robokin.verify`).
@@ -41,6 +43,10 @@ cycle: a loaded host or a noisy cable loses a status packet now and then; 10 cyc
 READ_BUDGET = 0.8
 """Mid-move, a read-back waits at most this fraction of a cycle for the servos' replies (a lost reply must not
 turn into a stall)."""
+BUS_SILENT_S = 0.5
+"""Mid-move, when no servo answers a read-back the bus itself is silent (a USB adapter stalling, a frozen
+machine): the plan slows to a standstill on its path at the acceleration limits and goes on when replies come
+back; silent this long, the move stops."""
 
 
 class StreamedSession(Protocol):
@@ -77,7 +83,9 @@ class _Stream:
     sent: list[np.ndarray] = field(default_factory=list)
     fault: _Fault | None = None
     missed: dict[int, int] = field(default_factory=dict)
-    """Consecutive read-backs each servo has missed."""
+    """Consecutive read-backs each servo has missed while another answered."""
+    silent_since: float | None = None
+    """When the read-backs that no servo answered began (perf_counter s), None while some servo answers."""
     last_ticks: dict[int, int] = field(default_factory=dict)
     stalls: int = 0
     max_cycle_s: float = 0.0
@@ -185,6 +193,10 @@ class PlanStreamer:
             ticks = self._read_back(st.clock.period_s)
         except (CommunicationError, HardwareAlertError) as exc:
             return self._comm_fault(exc)
+        if not ticks:
+            return self._bus_silent(st)
+        st.silent_since = None
+        st.clock.hold(False)
         for sid in ids:
             st.missed[sid] = 0 if sid in ticks else st.missed.get(sid, 0) + 1
             if st.missed[sid] >= MISSED_READS:
@@ -194,6 +206,19 @@ class PlanStreamer:
         if len(st.last_ticks) < len(ids):
             return None  # not every servo has been read yet
         return self._follow_error(st.monitor, dict(st.last_ticks))
+
+    def _bus_silent(self, st: _Stream) -> _Fault | None:
+        """No servo answered: slow the plan to a standstill while the bus is silent; a fault after
+        :data:`BUS_SILENT_S`."""
+        now = time.perf_counter()
+        st.silent_since = now if st.silent_since is None else st.silent_since
+        st.clock.hold(True)
+        silent_s = now - st.silent_since
+        if silent_s < BUS_SILENT_S:
+            return None
+        return _Fault(f"no servo answered for {silent_s:.2f} s mid-move: the bus stalled or its adapter is gone; "
+                      f"the arm slowed to a stop on its path and holds its last goal; check the USB adapter and "
+                      f"cable ('robokin doctor --port {self.session.bus.port_name}')")
 
     def _comm_fault(self, exc: DriverError) -> _Fault:
         sid = getattr(exc, "servo_id", None)

@@ -66,6 +66,7 @@ class PlanClock:
         self.tau_s = 0.0
         self.rate = 1.0
         self.stopping = False
+        self.holding = False
 
     @property
     def duration_s(self) -> float:
@@ -105,7 +106,7 @@ class PlanClock:
             self.rate = 0.0  # the servos stopped at the last goal while nothing was sent
             dt_s = self.period_s
         dt_s = max(dt_s, 1e-6)
-        target = 0.0 if self.stopping else 1.0
+        target = 0.0 if self.stopping or self.holding else 1.0
         lo, hi = self._rate_change_bounds(self.rate)
         want = (target - self.rate) / dt_s
         # (lo > hi cannot happen for a plan inside the limits; then take the least violating change)
@@ -124,3 +125,8 @@ class PlanClock:
     def stop(self) -> None:
         """From now on ramp the rate down to 0 (decelerate along the path at the limits)."""
         self.stopping = True
+
+    def hold(self, on: bool) -> None:
+        """Ramp the rate down to 0 and stay there (``on``), or back up to 1, at the limits either way: the
+        plan slows to a standstill on its path while nothing can be seen of the arm, and goes on after."""
+        self.holding = on

@@ -99,6 +99,43 @@ def test_sigstop_mid_move_resumes_without_a_burst(tmp_path):
         assert np.diff(t).max() >= 0.25  # the stall reached the servos as a pause in the stream
 
 
+def test_a_frozen_bus_mid_move_slows_the_plan_and_the_move_goes_on(tmp_path):
+    """The sim-bus process stopped for 0.3 s mid-move (a USB adapter stalling, a frozen machine): no servo
+    answers, so the plan slows to a standstill on its path; when they answer again the move goes on and arrives.
+    (Before, each servo counted ten missed read-backs and the move failed: "servo 11 stopped answering".)"""
+    with served(tmp_path) as (trace, link, bus_proc):
+        proc = start_move(link, "150", "-150", "80", "--json", extra=("--duration", "3"))
+        wait_for_motion(trace, proc, goals=60)
+        before = goals_seen(trace)
+        bus_proc.send_signal(signal.SIGSTOP)
+        time.sleep(0.3)  # the bus is frozen this long (the stall itself, not an assertion)
+        bus_proc.send_signal(signal.SIGCONT)
+        out, err = proc.communicate(timeout=GUARD_S)
+        assert proc.returncode == 0, err
+        t, q = trace_goal_stream(load_trace(trace), mappings())
+        burst = q[before - 1:before + 25]  # the goals sent while the bus was frozen reached it at once
+        steps = np.abs(np.diff(burst, axis=0)).max(axis=1)
+        assert steps[-1] < 0.5 * steps[0], steps  # they slowed down: the plan was coming to a stop
+        m = mappings()
+        with DynamixelBus(link) as bus:  # where the arm is, from the servos
+            q_now = [mi.from_ticks(bus.read(mi.servo_id, Register.PRESENT_POSITION)) for mi in m]
+        assert np.linalg.norm(robokin.load_arm(OMX).fk(np.array(q_now))[:3, 3] * 1000 - [150, -150, 80]) < 2.0
+
+
+def test_a_bus_silent_for_long_stops_the_move_in_one_line(tmp_path):
+    with served(tmp_path) as (trace, link, bus_proc):
+        proc = start_move(link, "150", "-150", "80", extra=("--duration", "3"))
+        wait_for_motion(trace, proc, goals=60)
+        bus_proc.send_signal(signal.SIGSTOP)
+        try:
+            out, err = proc.communicate(timeout=GUARD_S)  # the host gives up on its own while the bus is frozen
+        finally:
+            bus_proc.send_signal(signal.SIGCONT)
+        assert proc.returncode == 1, err
+        assert "Traceback" not in err and len(problem_lines(err)) == 1, err
+        assert "no servo answered for" in err and "slowed to a stop on its path" in err
+
+
 def test_ctrl_c_near_peak_velocity_decelerates_inside_the_limits_and_holds(tmp_path):
     with served(tmp_path) as (trace, link, _):
         proc = start_move(link, "150", "-150", "80", extra=("--duration", "3"))
