@@ -277,6 +277,8 @@ class Panel:
             q = self.joints_now()
             self.live_ticks += 1
             for v in views:
+                if v.client_id not in self._views:  # (it left while the joints were read)
+                    continue
                 try:
                     v.update_live(q)
                 except Exception:  # a page that went away mid-update
