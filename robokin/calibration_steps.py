@@ -37,13 +37,11 @@ from robokin.calibration import (
     zero_tick,
 )
 from robokin.errors import ConfigError
-from robokin.session import ArmSession
+from robokin.session import ArmSession, MissedReads
 from robokin.spec import DIRECTION_MIN_MOVE_M, DIRECTION_MIN_MOVE_RAD, ArmSpec, CalibrationPose
 
 SAMPLE_PERIOD_S = 0.02
 """The range step reads every joint about this often (a hand cannot turn a joint half a turn in 20 ms)."""
-MISSED_READS = 10
-"""Failed reads in a row (each already retried by the driver) that end the range step."""
 LONG_GAP_S = 0.25
 """A longer time between two good reads of the range step is worth a warning (a fast hand turns a joint far)."""
 
@@ -209,8 +207,9 @@ def step_direction(job: CalibrationJob, pose: CalibrationPose) -> Calibration:
 def track_range(job: CalibrationJob, stop: Callable[[], bool],
                 show: Callable[[dict[str, RangeTracker]], None] | None = None) -> dict[str, RangeTracker]:
     """Read every joint until ``stop()``, tracking each one's continuous tick range (wrap-aware). A read that
-    fails (the driver already retried it: a USB stall, a lost reply) costs that sample; :data:`MISSED_READS` in
-    a row raise. A gap long enough that a joint may have turned half a turn unseen adds a warning."""
+    fails (the driver already retried it: a USB stall, a lost reply) costs that sample;
+    :data:`~robokin.session.POLL_MISSED_READS` in a row raise. A gap long enough that a joint may have turned
+    half a turn unseen adds a warning."""
     first = job.read_ticks(samples=1)
     trackers = {j.name: RangeTracker(first[m.servo_id], full_turn(m.model)) for j, m in zip(job.spec.joints, job.base)}
     gaps = _ReadGaps()
@@ -226,7 +225,7 @@ def track_range(job: CalibrationJob, stop: Callable[[], bool],
         if rest > 0:
             time.sleep(rest)
     if gaps.longest_s > LONG_GAP_S:
-        job.warnings.append(f"range: the servos went unread for {gaps.longest_s:.2f} s ({gaps.missed} failed "
+        job.warnings.append(f"range: the servos went unread for {gaps.longest_s:.2f} s ({gaps.misses.total} failed "
                             "read(s)); a joint turned half a turn or more in that time has a wrong range: look at "
                             "the ranges, run --step range again if one is off")
     return trackers
@@ -238,21 +237,19 @@ class _ReadGaps:
     def __init__(self) -> None:
         self.last_ok_s = time.monotonic()
         self.longest_s = 0.0
-        self.missed = 0
-        self._in_a_row = 0
+        self.misses = MissedReads()
 
     def read(self, job: CalibrationJob) -> dict[int, int] | None:
         try:
             ticks = job.read_ticks(samples=1)
         except CommunicationError:
-            self.missed += 1
-            self._in_a_row += 1
-            if self._in_a_row >= MISSED_READS:
+            if self.misses.failed():
                 raise
             return None
+        self.misses.ok()
         now = time.monotonic()
         self.longest_s = max(self.longest_s, now - self.last_ok_s)
-        self.last_ok_s, self._in_a_row = now, 0
+        self.last_ok_s = now
         return ticks
 
 

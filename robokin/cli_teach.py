@@ -8,7 +8,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import signal
 import sys
 import threading
 from pathlib import Path
@@ -19,7 +18,7 @@ import numpy as np
 from robokin.arm import Arm, load_arm
 from robokin.cli_move import MoveCliError, add_session_args, open_session, progress_bar, say_setup
 from robokin.motion import Keyframe, Motion, from_si, load_motion, save_motion, unique_name
-from robokin.session import DEFAULT_RATE_HZ, DEFAULT_TOLERANCE_M, ArmSession
+from robokin.session import DEFAULT_RATE_HZ, DEFAULT_TOLERANCE_M, ArmSession, sigint_sets
 
 # robokin.teach (scipy's interpolation) and robokin.postprocess (scipy.signal) are imported by the verbs that
 # use them: every other robokin command starts faster.
@@ -97,13 +96,8 @@ def _capture(session: ArmSession, args: argparse.Namespace) -> tuple[np.ndarray,
     threading.Thread(target=wait_enter, daemon=True).start()
     until = f" for {args.duration:g} s" if args.duration else ""
     _say(f"recording at {args.rate:g} Hz{until}: move the arm; Enter or Ctrl-C stops")
-    if threading.current_thread() is not threading.main_thread():  # (signals reach the main thread only)
+    with sigint_sets(stop):  # Ctrl-C ends the capture, never mid-packet
         return capture(session, args.rate, duration_s=args.duration, stop=stop)
-    old = signal.signal(signal.SIGINT, lambda _s, _f: stop.set())  # Ctrl-C ends the capture, never mid-packet
-    try:
-        return capture(session, args.rate, duration_s=args.duration, stop=stop)
-    finally:
-        signal.signal(signal.SIGINT, old)
 
 
 def _warn_outside_limits(arm: Arm, motion: Motion) -> None:

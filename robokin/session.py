@@ -205,7 +205,7 @@ class ArmSession:
             raise RobokinError(f"rate must be > 0 Hz, got {rate_hz}")
         t_start = time.perf_counter() if t_start is None else t_start
         target = np.asarray(target, dtype=float)
-        with self.lock, self._sigint_stops():
+        with self.lock, sigint_sets(self._stop_request):
             self._stop_request.clear()
             self.moving = True
             try:
@@ -219,17 +219,42 @@ class ArmSession:
                 self.moving = False
                 self._stop_request.clear()
 
-    @contextlib.contextmanager
-    def _sigint_stops(self) -> Iterator[None]:
-        """While a move streams from the main thread, Ctrl-C asks it to stop instead of raising mid-packet."""
-        if threading.current_thread() is not threading.main_thread():
-            yield
-            return
-        old = signal.signal(signal.SIGINT, lambda _s, _f: self._stop_request.set())
-        try:
-            yield
-        finally:
-            signal.signal(signal.SIGINT, old)
+
+
+@contextlib.contextmanager
+def sigint_sets(event: threading.Event) -> Iterator[None]:
+    """While inside (in the main thread; elsewhere nothing changes), Ctrl-C sets ``event`` instead of raising
+    KeyboardInterrupt mid-packet: a move decelerates, a capture ends."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, lambda _s, _f: event.set())
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+POLL_MISSED_READS = 10
+"""Failed reads in a row (each already retried by the driver) that end a polling loop: a capture, a range step."""
+
+
+class MissedReads:
+    """A polling loop's failed reads: a lost or corrupt reply costs that sample, :data:`POLL_MISSED_READS` in a
+    row end the loop."""
+
+    def __init__(self) -> None:
+        self.total = 0
+        self._in_a_row = 0
+
+    def failed(self) -> bool:
+        """Count a failed read; True when it is the one that ends the loop (the caller re-raises)."""
+        self.total += 1
+        self._in_a_row += 1
+        return self._in_a_row >= POLL_MISSED_READS
+
+    def ok(self) -> None:
+        self._in_a_row = 0
 
 
 def connect(config: str | Path | Arm, *, port: str | None = None, sim: bool = False,

@@ -29,6 +29,7 @@ from robokin.session import (
     DEFAULT_RATE_HZ,
     DEFAULT_TOLERANCE_M,
     ArmSession,
+    MissedReads,
     MotionError,
     MoveInterruptedError,
     joint_limits,
@@ -38,7 +39,6 @@ from robokin.session import (
 DEFAULT_CAPTURE_HZ = 50.0
 PLAY_TOLERANCE_RAD = np.radians(0.5)
 """A capture played without keyframes is reduced to keyframes within this (rad; m/1000 for prismatic)."""
-MAX_MISSED_READS = 10
 PASS_WINDOW_S = 0.3
 """A keyframe counts as passed by the read-back positions within this time of its planned moment."""
 
@@ -49,20 +49,19 @@ def capture(session: ArmSession, rate_hz: float = DEFAULT_CAPTURE_HZ, *, duratio
     """Read the joints at ``rate_hz`` until ``duration_s``, ``stop`` is set or Ctrl-C (what was read is kept):
     (t_s (N,) from the start, q (N, n) rad / m). Late samples are taken at once (the schedule does not drift);
     a stall of more than half a second restarts the schedule. A reply lost now and then costs that sample;
-    :data:`MAX_MISSED_READS` in a row raise."""
+    :data:`~robokin.session.POLL_MISSED_READS` in a row raise."""
     period = 1.0 / rate_hz
     samples: list[tuple[float, np.ndarray]] = []  # one append per sample: a Ctrl-C cannot split a sample
     t0 = time.monotonic()
     due = t0
-    misses = 0
+    misses = MissedReads()
     try:
         while True:
             try:
                 q = session.read_joints()
-                misses = 0
+                misses.ok()
             except CommunicationError:
-                misses += 1  # a lost or corrupt reply costs one sample, not the recording
-                if misses >= MAX_MISSED_READS:
+                if misses.failed():  # a lost or corrupt reply costs one sample, not the recording
                     raise
                 q = None
             now = time.monotonic() if q is None else session.last_read_s
