@@ -513,7 +513,7 @@ class DynamixelBus:
         replies, _ = self._status_packets(port, ids, spec.address, spec.size, timeout_ms)
         out = {}
         for sid, (error, data) in replies.items():
-            if error & 0x80:
+            if error & P2_ALERT:
                 self._check(sdk.COMM_SUCCESS, error, sid, "sync read", spec.register.value)
             out[sid] = int.from_bytes(bytes(data), "little", signed=spec.signed)
         return out

@@ -43,16 +43,14 @@ def _sdk_port(link: str) -> sdk.PortHandler:
     return port
 
 
-def _sdk_read1(link: str, sid: int, address: int, tries: int = 3) -> int:
-    """A 1-byte read by the SDK, retried as the driver does: on a loaded machine the pty's kernel worker can
-    hold a request past the SDK's ~35 ms status timeout now and then (a wrong answer still fails)."""
+def _sdk_read1(link: str, sid: int, address: int) -> int:
+    """A 1-byte read by the SDK, repeated after a timeout as the driver does (a wrong answer still fails)."""
     port = _sdk_port(link)
     try:
-        for _ in range(tries):
-            value, result, _error = PatientPacketHandler(2.0).read1ByteTxRx(port, sid, address)
-            if result == sdk.COMM_SUCCESS:
-                return value
-        raise AssertionError(f"servo {sid}: no answer in {tries} tries")
+        ph = PatientPacketHandler(2.0)
+        value, result, _error = ph.read1ByteTxRx(port, sid, address)
+        assert result == sdk.COMM_SUCCESS, f"servo {sid}: no answer ({ph.getTxRxResult(result)})"
+        return value
     finally:
         port.closePort()
 

@@ -36,13 +36,11 @@ def open_port(link: str) -> sdk.PortHandler:
     return port
 
 
-def present(port: sdk.PortHandler, ph: sdk.PacketHandler, sid: int, tries: int = 5) -> int | None:
-    """Present Position by the SDK (a few tries: a loaded machine may miss the SDK's short timeout)."""
-    for _ in range(tries):
-        value, result, _ = ph.read4ByteTxRx(port, sid, 132)
-        if result == sdk.COMM_SUCCESS:
-            return value - (1 << 32) if value >= 1 << 31 else value
-    raise AssertionError(f"servo {sid}: no answer in {tries} tries")
+def present(port: sdk.PortHandler, ph: PatientPacketHandler, sid: int) -> int:
+    """Present Position by the SDK (``ph`` repeats a request that timed out, as the driver does)."""
+    value, result, _ = ph.read4ByteTxRx(port, sid, 132)
+    assert result == sdk.COMM_SUCCESS, f"servo {sid}: no answer ({ph.getTxRxResult(result)})"
+    return value - (1 << 32) if value >= 1 << 31 else value
 
 
 def test_pose_turns_the_shafts_and_a_servo_with_torque_resists(tmp_path):

@@ -102,14 +102,11 @@ def test_sim_bus_trace_file_is_readable_while_the_bus_runs(tmp_path):
             for sid in (11, 12):
                 w.addParam(sid, list(g.to_bytes(4, "little")))
             assert w.txPacket() == OK
-        reads, result = 0, None
-        while result != OK and reads < 3:  # (a loaded machine's pty can hold a reply past the SDK's timeout)
-            value, result, _ = ph.read4ByteTxRx(port, 11, 116)
-            reads += 1
+        value, result, _ = ph.read4ByteTxRx(port, 11, 116)  # (repeated after a timeout: one READ or more)
         assert result == OK and value == goals[-1]  # answered: every packet before it was handled
         for _ in range(100):                        # the writer flushes per line; let the file catch up
             recs = load_trace(trace)
-            if len(recs) == len(goals) + reads:
+            if recs and recs[-1]["inst"] == "READ":
                 break
             time.sleep(0.05)
         port.closePort()
