@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -135,3 +136,34 @@ def test_the_cli_loads_the_fitting_libraries_only_for_the_verbs_that_fit():
             "if m in sys.modules))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr
+
+
+def test_a_command_builds_and_imports_only_its_own_verb_group():
+    """`robokin VERB` builds the parsers of VERB's group only and imports only the libraries that group needs;
+    `robokin --help` (and the reference) has every verb, in VERB_GROUPS' order."""
+    from robokin.cli import VERB_GROUPS, build_parser
+    from robokin.cli.common import CliError
+
+    def verbs(parser) -> list[str]:  # the choices argparse lists when a verb is unknown
+        with pytest.raises(CliError, match="invalid choice") as refused:
+            parser.parse_args(["frobnicate"])
+        return re.findall(r"'([a-z-]+)'", str(refused.value).split("choose from", 1)[1])
+
+    assert verbs(build_parser()) == [v for group in VERB_GROUPS.values() for v in group]
+    for group in VERB_GROUPS.values():
+        for verb in group:
+            assert verbs(build_parser(verb)) == list(group)
+    code = ("import sys; from robokin.cli import run; rc = run(['fk', sys.argv[1], '0', '0', '0', '0', '--json']); "
+            "print(rc, sorted(m for m in ('drivers.bus', 'drivers.feetech', 'robokin.session', 'robokin.urdf', "
+            "'robokin.calibration.servo', 'robokin.cli.bus', 'robokin.cli.teach') if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code, OMX], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert r.stdout.strip().splitlines()[-1] == "0 []", r.stdout + r.stderr
+
+
+def test_options_may_stand_between_a_verbs_positionals(capsys):
+    """`move CONFIG --sim X Y Z` is `move CONFIG X Y Z --sim` (argparse alone gave the optional CONFIG's place to
+    X and called the config path an invalid float); the unreachable target is refused before any bus opens."""
+    for argv in (["move", OMX, "--sim", "2000", "0", "0"], ["move", "--sim", OMX, "2000", "0", "0"],
+                 ["move", OMX, "2000", "0", "0", "--sim"]):
+        code, out, err = cli(capsys, *argv)
+        assert code == 1 and "invalid float" not in err and "reach" in err, err

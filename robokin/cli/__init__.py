@@ -11,33 +11,45 @@ one line on stderr, never a traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import signal
 import sys
 from collections.abc import Sequence
 
 from drivers.errors import DriverError, PortMissingError
 from drivers.port_lock import set_holder_name
-from robokin.cli.bus import add_bus_verbs
-from robokin.cli.calibrate import add_calibrate_verbs
-from robokin.cli.common import EXIT_OK, EXIT_USAGE, Parser
-from robokin.cli.doctor import add_doctor_verbs
-from robokin.cli.kincal import add_kincal_verbs
-from robokin.cli.kinematics import add_kinematics_verbs
-from robokin.cli.move import add_move_verbs
-from robokin.cli.panel import add_panel_verbs
-from robokin.cli.plot import add_plot_verbs
-from robokin.cli.remote import add_remote_verbs
-from robokin.cli.sim import add_sim_verbs
-from robokin.cli.teach import add_teach_verbs
-from robokin.cli.urdf import add_urdf_verbs
+from robokin.cli.common import EXIT_OK, EXIT_USAGE, Parser, VerbParser
 from robokin.errors import RobokinError, exit_code
 from robokin.version import __version__
 
-__all__ = ["build_parser", "main", "run"]
+__all__ = ["VERB_GROUPS", "build_parser", "main", "run"]
+
+#: The verb groups in ``robokin --help`` order: ``robokin.cli.<group>`` builds its verbs with
+#: ``add_<group>_verbs``. A command loads only its own verb's group (and the libraries that one needs): a
+#: script or a test suite running hundreds of short commands saves the import of all the others in each.
+VERB_GROUPS: dict[str, tuple[str, ...]] = {
+    "kinematics": ("check", "fk", "ik"),
+    "move": ("move", "pose", "home", "torque"),
+    "bus": ("scan", "servo"),
+    "kincal": ("calibrate-kinematics", "sample-kinematics"),
+    "calibrate": ("calibrate",),
+    "sim": ("sim-bus", "sim-hand"),
+    "plot": ("plot",),
+    "doctor": ("doctor",),
+    "remote": ("serve", "fleet", "follow"),
+    "panel": ("panel",),
+    "teach": ("record", "play", "smooth", "blend", "plot-motion"),
+    "urdf": ("import-urdf", "export-urdf"),
+}
 
 
-def build_parser() -> Parser:
-    """The parser of every verb (the CLI reference is generated from it)."""
+def _group_of(verb: str | None) -> str | None:
+    return next((g for g, verbs in VERB_GROUPS.items() if verb in verbs), None)
+
+
+def build_parser(verb: str | None = None) -> Parser:
+    """The parser of every verb (the CLI reference is generated from it); given a known ``verb``, a parser
+    with only that verb's group (for running one command without importing every verb's libraries)."""
     p = Parser(prog="robokin", description=(
         "Kinematics and motion for real robot arms described by DH parameters in a YAML config. "
         "All values on the command line and in the output are in the config's units "
@@ -54,30 +66,23 @@ def build_parser() -> Parser:
                "failing: the message names it); 2 bad input; 130 interrupted (Ctrl-C: the arm decelerated and holds).",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--version", action="version", version=f"robokin {__version__}")
-    sub = p.add_subparsers(dest="verb", metavar="VERB", parser_class=Parser)
+    sub = p.add_subparsers(dest="verb", metavar="VERB", parser_class=VerbParser)
 
-    add_kinematics_verbs(sub)
-    add_move_verbs(sub)
-    add_bus_verbs(sub)
-    add_kincal_verbs(sub)
-    add_calibrate_verbs(sub)
-    add_sim_verbs(sub)
-    add_plot_verbs(sub)
-    add_doctor_verbs(sub)
-    add_remote_verbs(sub)
-    add_panel_verbs(sub)
-    add_teach_verbs(sub)
-    add_urdf_verbs(sub)
+    only = _group_of(verb)
+    for group in VERB_GROUPS if only is None else (only,):
+        module = importlib.import_module(f"robokin.cli.{group}")
+        getattr(module, f"add_{group}_verbs")(sub)
     return p
 
 
 def run(argv: Sequence[str] | None = None) -> int:
     """Run the CLI with ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     prog = "robokin"
     args = None
     try:
-        args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+        parser = build_parser(argv[0] if argv else None)
+        args = parser.parse_args(argv)
         if args.verb is None:
             parser.print_help()
             return EXIT_USAGE

@@ -15,8 +15,8 @@ import numpy as np
 from robokin.arm import Arm
 from robokin.errors import EXIT_FAILED, EXIT_OK, EXIT_USAGE, RobokinError
 
-__all__ = ["EXIT_FAILED", "EXIT_OK", "EXIT_USAGE", "CliError", "Parser", "Units", "check_finite", "emit_json",
-           "fmt_number", "round_out"]
+__all__ = ["EXIT_FAILED", "EXIT_OK", "EXIT_USAGE", "CliError", "Parser", "Units", "VerbParser", "check_finite",
+           "emit_json", "fmt_number", "round_out"]
 
 
 class CliError(RobokinError):
@@ -32,6 +32,24 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         raise CliError(f"{message} (see '{self.prog} --help')")
+
+
+class VerbParser(Parser):
+    """A verb's parser: options may stand anywhere among the positionals (``move CONFIG --sim X Y Z``, not only
+    after them; plain argparse gives an optional CONFIG the option's neighbour's place and then calls X
+    invalid)."""
+
+    _intermixing = False
+
+    def parse_known_args(self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+                         ) -> tuple[argparse.Namespace, list[str]]:
+        if self._intermixing:  # argparse's intermixed parse calls this twice: options, then positionals
+            return super().parse_known_args(args, namespace)
+        self._intermixing = True
+        try:
+            return self.parse_known_intermixed_args(args, namespace)
+        finally:
+            self._intermixing = False
 
 
 # ---------------------------------------------------------------------------- helpers
