@@ -28,14 +28,21 @@ dt = st.floats(0.0, 30.0)
 @given(pos, vel, pos, vmax, amax, dt, dt)
 # a residual speed away from the goal (float residue of braking) used up every phase: the shaft never moved
 @example(1.0, 3.735757392463211e-162, 0.0, 1.0, 51081.57102002616, 1.0, 1.0)
+# the chunk boundary falls inside the arrival tolerance while the shaft still creeps: the split run stops there
+@example(1e-9, 1e-9, 0.0, 1.0, 1001.0, 1e-9, 1e-9)
 def test_two_steps_equal_one(p, v, x, v_max, a_max, dt1, dt2):
-    """Advancing by dt1 then dt2 lands where advancing by dt1 + dt2 does (catch-up is exact, in any chunks)."""
+    """Advancing by dt1 then dt2 lands where advancing by dt1 + dt2 does (catch-up is exact, in any chunks).
+
+    The model calls a shaft within 1e-9 ticks of its goal and slower than 1e-9 ticks/s arrived, and one that
+    is within it but too fast to brake in time is stopped on the goal: a chunk boundary there can stop a shaft
+    the unsplit run lets creep on, a velocity jump of at most sqrt(2 a_max 2e-9) (0.02 ticks/s at 1e5)."""
     one = motion.toward(p, v, x, v_max, a_max, dt1 + dt2)
     mid = motion.toward(p, v, x, v_max, a_max, dt1)
     two = motion.toward(mid[0], mid[1], x, v_max, a_max, dt2)
     scale = 1e-6 * (1 + abs(p) + abs(x) + abs(v) * (dt1 + dt2))
+    snap = 0.0 if math.isinf(a_max) else math.sqrt(2 * a_max * 2e-9)
     assert two[0] == pytest.approx(one[0], abs=max(scale, 1e-6))
-    assert two[1] == pytest.approx(one[1], abs=max(1e-6 * (1 + abs(v) + v_max), 1e-6))
+    assert two[1] == pytest.approx(one[1], abs=max(1e-6 * (1 + abs(v) + v_max), snap))
 
 
 @settings(max_examples=300, deadline=None)
