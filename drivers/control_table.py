@@ -96,8 +96,8 @@ class Register(str, Enum):
     PHASE = "phase"
 
     @classmethod
-    def parse(cls, name: str | Register) -> Register:
-        """A register from its name in any common spelling (``Goal Position``, ``goal_position``)."""
+    def find(cls, name: str | Register) -> Register | None:
+        """A register from its name in any common spelling (``Goal Position``, ``goal_position``), or None."""
         if isinstance(name, Register):
             return name
         key = name.strip().lower().replace(" ", "_").replace("-", "_")
@@ -105,12 +105,22 @@ class Register(str, Enum):
         try:
             return cls(key)
         except ValueError:
+            return None
+
+    @classmethod
+    def parse(cls, name: str | Register) -> Register:
+        """A register from its name in any common spelling; an unknown name is a :class:`RegisterError` that
+        suggests the closest ones."""
+        found = cls.find(name)
+        if found is None:
             import difflib
 
+            key = str(name).strip().lower().replace(" ", "_").replace("-", "_")
             close = difflib.get_close_matches(key, [r.value for r in cls], n=3)
             hint = f"; did you mean {', '.join(close)}?" if close else \
                 " (the registers are listed in 'robokin servo --help')"
-            raise RegisterError(f"unknown register {name!r}{hint}") from None
+            raise RegisterError(f"unknown register {name!r}{hint}")
+        return found
 
 
 class Access(str, Enum):
@@ -345,12 +355,9 @@ def _build_x(name: str) -> ModelSpec:
     filename, number, modes, defaults, ranges, units = _X_MODELS[name]
     regs: dict[Register, RegisterSpec] = {}
     for addr, size, item in _easy_sdk_table(filename):
-        try:
-            r = Register.parse(item)
-        except RegisterError:
+        r = Register.find(item)
+        if r is None or r not in _X_META:
             continue  # items this project does not use (e.g. Startup Configuration)
-        if r not in _X_META:
-            continue
         access, area, default, low, high, signed = _X_META[r]
         default = defaults.get(r, default)
         low, high = ranges.get(r, (low, high))
