@@ -17,8 +17,12 @@ locked until :meth:`URLPortHandler.closePort`, across baud-rate changes; a devic
 
 from __future__ import annotations
 
+import contextlib
 import errno
+import io
 import os
+import select
+import time
 from collections.abc import Callable
 from typing import TypeVar
 
@@ -36,6 +40,13 @@ except ImportError:  # Windows
     _OS_ERRORS = (serial.SerialException, OSError)
 
 T = TypeVar("T")
+
+SPIN_S = 0.001
+"""How long the SDK's receive loop may poll for a reply before it waits on the port instead (s)."""
+
+POLL_S = 0.0005
+"""How often a reply is looked for on a port without a file descriptor to wait on (s): at most this much later
+than it arrived, against a core spun for the whole wait."""
 
 
 def open_failure(port_name: str, exc: BaseException) -> PortError:
@@ -121,7 +132,30 @@ class URLPortHandler(PortHandler):
 
     def isPacketTimeout(self):  # noqa: N802
         """The SDK's receive loops read, then ask whether the time is up: a process descheduled in between
-        (a loaded host) would count a reply that has arrived meanwhile as lost. Bytes waiting are read first."""
+        (a loaded host) would count a reply that has arrived meanwhile as lost. Bytes waiting are read first.
+
+        A reply that is :data:`SPIN_S` late is waited for: the port watched until it is readable (or the packet
+        timeout passes) instead of returning at once, as the SDK's loops would spin a core for as long as a servo
+        takes to answer (a silent servo's timeout, a broadcast ping at 9600 bit/s: 4 s, a USB adapter's 16 ms
+        latency timer). A prompt reply is still polled for (a wake-up costs ~0.05 ms on a virtual machine)."""
         if self.getBytesAvailable() > 0:
             return False
+        waited_ms = self.getTimeSinceStart()
+        if waited_ms > SPIN_S * 1000.0 and not super().isPacketTimeout():
+            self._wait_readable((self.packet_timeout - waited_ms) / 1000.0)
+            if self.getBytesAvailable() > 0:
+                return False
         return super().isPacketTimeout()
+
+    def _wait_readable(self, timeout_s: float) -> None:
+        """Block until the port has bytes or ``timeout_s`` passed. A port without a file descriptor
+        (``socket://``, ``rfc2217://``, ``robokinsim://``) is polled every :data:`POLL_S` instead."""
+        if timeout_s <= 0:
+            return
+        try:
+            fd = self.ser.fileno()
+        except (AttributeError, OSError, ValueError, io.UnsupportedOperation):
+            time.sleep(min(timeout_s, POLL_S))
+            return
+        with contextlib.suppress(OSError, ValueError):
+            select.select([fd], [], [], timeout_s)
