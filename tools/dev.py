@@ -68,6 +68,17 @@ def ensure_venv(extras: str = "") -> None:
     STAMP.write_text(json.dumps({"pyproject": digest, "extras": sorted(wanted)}))
 
 
+def _byte_compile(env: dict[str, str]) -> None:
+    """Byte-compile our sources once and let the suite's processes keep their bytecode. With
+    PYTHONDONTWRITEBYTECODE set (some machines and CI images set it) a fresh clone has no ``__pycache__``: each of
+    the suite's ~400 ``python -m robokin`` children compiled robokin and drivers again (0.25 s CPU each, measured
+    on a move) and each pytest worker rewrote every test module's asserts again (5 s). ``__pycache__`` is
+    git-ignored."""
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    subprocess.run([str(PY), "-m", "compileall", "-q", "-j", "0", "robokin", "drivers", "tools", "tests"],
+                   cwd=ROOT, env=env, check=False, stdout=subprocess.DEVNULL)
+
+
 def main(argv: list[str]) -> int:
     if not argv or argv[0] in {"-h", "--help"}:
         print(__doc__)
@@ -82,9 +93,12 @@ def main(argv: list[str]) -> int:
         if rc != 0:
             _say("ruff found style problems (above)")
             return rc
-        # one worker per core (pytest-xdist; most tests wait on simulated buses and child processes); given
-        # arguments (a file, -k …) run as they are in one process unless they ask for workers themselves
-        workers = [] if rest else ["-n", str(max(2, min(os.cpu_count() or 2, 4))), "--dist", "worksteal"]
+        _byte_compile(env)
+        # two workers per core (pytest-xdist): the suite's tests wait on simulated buses and child processes
+        # in real time for over a third of their wall time (measured: 715 s of wall in tests against 452 s of CPU on
+        # two workers), so two per core keep the cores busy. Given arguments (a file, -k …) run as they are in
+        # one process unless they ask for workers themselves
+        workers = [] if rest else ["-n", str(min(2 * (os.cpu_count() or 1), 8)), "--dist", "worksteal"]
         rc = subprocess.call([str(PY), "-m", "pytest", *workers, *rest], cwd=ROOT, env=env)
         if rc == 5:
             _say("pytest collected no tests: that is a failure here")
