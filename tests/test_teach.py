@@ -164,15 +164,31 @@ def windowed_rates(t: np.ndarray, q: np.ndarray, window_s: float) -> tuple[np.nd
     return np.abs(np.array(v)), np.abs(np.array(a)), skipped
 
 
-def assert_within_limits(t: np.ndarray, q: np.ndarray, min_windows: int = 50) -> None:
+def assert_within_limits(t: np.ndarray, q: np.ndarray) -> tuple[int, float]:
+    """Every window free of host stalls inside the velocity and acceleration limits; (how many windows were
+    checked, the highest ratio to a limit seen)."""
     v_max, a_max = arm_limits(ARM)
     v, a, skipped = windowed_rates(t, q, 0.25)
-    assert len(v) >= min_windows, f"only {len(v)} windows free of host stalls ({skipped} skipped)"
+    if not len(v):
+        return 0, 0.0
     rv, ra = (v / v_max).max(), (a / a_max).max()
     assert rv <= 1.05 and ra <= 1.10, f"velocity {rv:.3f}, acceleration {ra:.3f} of the limits ({skipped} skipped)"
+    return len(v), max(rv, ra)
+
+
+MIN_WINDOWS = 20
+"""Stall-free 0.25 s windows a replay's goal stream must offer before its limits count as checked. A machine
+loaded enough to stall the stream every few tenths of a second leaves fewer: that replay is inconclusive
+(each of its windows was still checked) and runs again, up to :data:`REPLAYS` times."""
+REPLAYS = 3
+
+
+def assert_conclusive(checked: int, peak: float, replays: int) -> None:
+    assert checked >= MIN_WINDOWS, (f"{replays} replays, each stalled by the machine in all but fewer than "
+                                    f"{MIN_WINDOWS} windows")
     # the check bites: the plan runs at its limits, and the windows that survive a loaded machine's stalls
     # still see a good part of that (the 0.25 s fit averages the peaks down)
-    assert max(rv, ra) > 0.3, f"velocity {rv:.3f}, acceleration {ra:.3f} of the limits ({skipped} skipped)"
+    assert peak > 0.3, f"at most {peak:.3f} of a limit: the check would not have seen a violation"
 
 
 # ---------------------------------------------------------------------------------------------- teach → edit → replay
@@ -224,6 +240,41 @@ def replay_in_process(path, out: dict) -> None:
         out["error"] = exc
 
 
+def check_in_process_replay(out: dict, xyz_m: np.ndarray) -> tuple[int, float]:
+    assert "error" not in out, out.get("error")
+    rep = out["report"]
+    assert rep.completed and rep.loops == 2 and all(k.reached for k in rep.keyframes)
+    t, q = out["goals"]
+    check_passage(q, xyz_m)
+    return assert_within_limits(t, q)
+
+
+def replay_over_the_pty(path, link: str, hand, trace, xyz_m: np.ndarray, again: bool = False) -> tuple[int, float]:
+    """``robokin play`` of the taught file from another pose: its report, and the goal stream the servos
+    received (where it starts, no jump, every keyframe passed, inside the limits). ``again``: after a replay,
+    which left the torque on, so the hand needs it off first."""
+    if again:
+        assert subprocess.run([sys.executable, "-m", "robokin", "torque", "off", str(OMX), "--port", link],
+                              cwd=ROOT, capture_output=True, timeout=60).returncode == 0
+    by_hand(hand, (-30.0, 20.0, -20.0, 0.0))  # replay from another pose (torque off: after teaching, or again)
+    since = load_trace(trace)[-1]["t"]
+    r = subprocess.run([sys.executable, "-m", "robokin", "play", str(path), str(OMX), "--port", link, "--json"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    data = json.loads(r.stdout)
+    assert set(data) == {"completed", "keyframes", "duration_s", "max_velocity_ratio", "max_acceleration_ratio",
+                         "loops"}
+    assert data["completed"] is True and data["loops"] == 1
+    assert [k["name"] for k in data["keyframes"]] == ["pick", "k2", "place", "lift"]
+    assert all(k["reached"] and k["error"] <= 2.0 for k in data["keyframes"])  # mm, from read-back
+    assert 0 < data["max_velocity_ratio"] <= 1 and 0.99 < data["max_acceleration_ratio"] <= 1
+    t, q = traced_goals(trace, since)
+    np.testing.assert_allclose(np.degrees(q[0]), [-30, 20, -20, 0], atol=0.1)  # starts where it stood
+    assert np.all(np.max(np.abs(np.diff(q, axis=0)), axis=0) < np.radians(3))  # no jump anywhere
+    check_passage(q, xyz_m)
+    return assert_within_limits(t, q)
+
+
 def test_teach_by_hand_edit_and_replay_from_another_pose(tmp_path):
     beside: dict = {}
     with sim_bus(tmp_path) as (link, hand, trace):
@@ -232,32 +283,20 @@ def test_teach_by_hand_edit_and_replay_from_another_pose(tmp_path):
         twice = threading.Thread(target=replay_in_process, args=(path, beside))
         twice.start()
         try:
-            by_hand(hand, (-30.0, 20.0, -20.0, 0.0))  # replay from another pose (torque is still off)
-            since = load_trace(trace)[-1]["t"]
-            r = subprocess.run([sys.executable, "-m", "robokin", "play", str(path), str(OMX), "--port", link,
-                                "--json"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+            seen, n = replay_over_the_pty(path, link, hand, trace, xyz_m), 1
         finally:
             twice.join(timeout=300)
-        assert r.returncode == 0, r.stderr
-        data = json.loads(r.stdout)
-        assert set(data) == {"completed", "keyframes", "duration_s", "max_velocity_ratio", "max_acceleration_ratio",
-                             "loops"}
-        assert data["completed"] is True and data["loops"] == 1
-        assert [k["name"] for k in data["keyframes"]] == ["pick", "k2", "place", "lift"]
-        assert all(k["reached"] and k["error"] <= 2.0 for k in data["keyframes"])  # mm, from read-back
-        assert 0 < data["max_velocity_ratio"] <= 1 and 0.99 < data["max_acceleration_ratio"] <= 1
-        t, q = traced_goals(trace, since)
-        np.testing.assert_allclose(np.degrees(q[0]), [-30, 20, -20, 0], atol=0.1)  # starts where it stood
-        assert np.all(np.max(np.abs(np.diff(q, axis=0)), axis=0) < np.radians(3))  # no jump anywhere
-        check_passage(q, xyz_m)
-        assert_within_limits(t, q, min_windows=20)
+        while seen[0] < MIN_WINDOWS and n < REPLAYS:  # inconclusive (see MIN_WINDOWS): replay again
+            seen, n = replay_over_the_pty(path, link, hand, trace, xyz_m, again=True), n + 1
+        assert_conclusive(*seen, n)
     # the in-process bus, twice in a row
-    assert not twice.is_alive() and "error" not in beside, beside.get("error")
-    rep = beside["report"]
-    assert rep.completed and rep.loops == 2 and all(k.reached for k in rep.keyframes)
-    t, q = beside["goals"]
-    check_passage(q, xyz_m)
-    assert_within_limits(t, q, min_windows=20)
+    assert not twice.is_alive()
+    seen, n = check_in_process_replay(beside, xyz_m), 1
+    while seen[0] < MIN_WINDOWS and n < REPLAYS:
+        beside = {}
+        replay_in_process(path, beside)
+        seen, n = check_in_process_replay(beside, xyz_m), n + 1
+    assert_conclusive(*seen, n)
 
 
 def test_play_refuses_before_anything_moves(tmp_path, capsys):
