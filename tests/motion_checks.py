@@ -38,6 +38,24 @@ def rounding_allowance(w_s: float = 0.25, tick: float = TICK_RAD) -> tuple[float
     return tick / w_s, 2 * tick / w_s ** 2
 
 
+BUNCH = 0.4
+"""A goal whose successor reached the servos within this fraction of the stream's median spacing was queued on
+the way (the pty's kernel worker starved, a USB adapter's latency timer) and superseded on arrival: only the last
+of such a bunch is kept (an arrival can be late, never early, so the last is the least delayed). Measured on a
+loaded machine: after a 49 ms stall four goals sent ~13 ms apart arrived within 2.3 ms, which fits over their
+arrival times read as 1.3 a_max."""
+
+
+def unbunched(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The stream without the goals superseded on arrival (:data:`BUNCH`)."""
+    if len(t) < 3:
+        return t, q
+    dt = np.diff(t)
+    keep = np.ones(len(t), dtype=bool)
+    keep[:-1] = dt >= BUNCH * float(np.median(dt))
+    return t[keep], q[keep]
+
+
 def segments(t: np.ndarray, gap_s: float = 0.02) -> list[slice]:
     """The stream cut where the host sent nothing for longer than ``gap_s`` (a stall: the servos stood at the
     last goal meanwhile, which no host can prevent; what the host sends after it is checked)."""
@@ -69,7 +87,9 @@ def windowed(t: np.ndarray, q: np.ndarray, w_s: float = 0.25, gap_s: float = 0.0
              ) -> tuple[np.ndarray, np.ndarray]:
     """(|velocity| max per joint, |acceleration| max per joint) of the goal stream on its own clock, from
     quadratic fits over windows of ``w_s`` seconds inside each stall-free :func:`segments` piece; velocity
-    also from the positions across each stall (a burst after one shows)."""
+    also from the positions across each stall (a burst after one shows). Goals superseded on arrival are left
+    out first (:func:`unbunched`)."""
+    t, q = unbunched(t, q)
     n = q.shape[1]
     vmax, amax = np.zeros(n), np.zeros(n)
     for seg in segments(t, gap_s):
