@@ -155,6 +155,35 @@ def test_a_leader_swept_fast_by_hand_is_followed_inside_the_limits_and_caught_up
         assert np.allclose(present, rad(final), atol=np.radians(0.5)), np.degrees(present)
 
 
+def test_the_leader_going_limp_is_announced_on_stderr_once_before_its_torque_goes_off(tmp_path):
+    """A leader left standing with torque on falls when the follow turns it off: one stderr line says so first
+    (servo IDs, hold the arm), before the follow's first target ('following …' is printed just before the
+    stream starts), exactly once; stdout stays the JSON report; the torque-off write is still in the trace."""
+    with two_arms(tmp_path) as (ll, lt, _hand, _, fl, ft, _fp):
+        assert subprocess.run([sys.executable, "-m", "robokin", "torque", "on", OMX, "--port", ll], cwd=ROOT,
+                              capture_output=True, timeout=GUARD_S).returncode == 0
+        f = start_follow(ll, fl)
+        try:
+            wait_for(lambda: len(goals(ft)[0]) > 10, "the follow to stream goals", GUARD_S)
+            f.proc.send_signal(signal.SIGINT)
+            rc, out, err = f.wait()
+        finally:
+            f.kill()
+        assert rc == 0 and "Traceback" not in err, err
+        assert json.loads(out)["ended"] == "stopped"  # nothing but the report on stdout
+        lines = err.splitlines()
+        warned = [i for i, ln in enumerate(lines) if "hold the leader arm" in ln]
+        assert len(warned) == 1, err
+        line = lines[warned[0]]
+        assert line.startswith("robokin follow: ") and "torque off" in line and "servos 11-14" in line, line
+        assert len([ln for ln in lines if "torque off" in ln]) == 1, err  # once, not again after the torque went
+        started = [i for i, ln in enumerate(lines) if ln.startswith("following ")]
+        assert started and warned[0] < started[0], err
+        writes = leader_torque_writes(lt)  # the test's torque on, then the follow's torque off
+        off_at = max(i for i, v in enumerate(writes) if v == 1) + 1
+        assert writes[off_at:] and set(writes[off_at:]) == {0}, writes
+
+
 def test_ctrl_c_mid_motion_decelerates_the_follower_inside_its_limits_and_leaves_the_leader_limp(tmp_path):
     with two_arms(tmp_path) as (ll, lt, hand, _, fl, ft, _fp):
         f = start_follow(ll, fl)

@@ -199,6 +199,13 @@ def _say(line: str) -> None:
     print(f"robokin follow: {line}", file=sys.stderr, flush=True)
 
 
+def _ids_text(ids: list[int]) -> str:
+    """``11-14`` for consecutive servo IDs, else ``1, 3, 5``."""
+    if len(ids) > 2 and list(ids) == list(range(ids[0], ids[0] + len(ids))):
+        return f"{ids[0]}-{ids[-1]}"
+    return ", ".join(map(str, ids))
+
+
 def _joint_map(args: argparse.Namespace, leader_arm: Any, follower_arm: Any) -> Any:
     from robokin.remote.follow import default_map, load_map
 
@@ -247,9 +254,10 @@ def _follow(args: argparse.Namespace, leader: Any, follower: Any, stack: context
 
     jmap = _joint_map(args, leader.arm, follower.arm)
     stop = _stop_on_signals()
-    if local_leader:
+    if local_leader:  # said before the torque goes: a leader left standing with torque on falls when it does
+        _say(f"turning leader {leader.arm.name}'s torque off (servos {_ids_text(leader.session.ids)}): hold the "
+             f"leader arm, it goes limp now; then it is moved by hand and read at {args.rate:g} Hz")
         leader.start()  # torque off: from here on the hand moves it
-        _say(f"leader {leader.arm.name} torque off (moved by hand), read at {args.rate:g} Hz")
     elif leader.latest is not None and leader.latest.get("torque"):
         _say(f"warning: {args.leader} has torque on: it cannot be moved by hand "
              f"(robokin torque off --remote {args.leader})")
