@@ -99,6 +99,20 @@ def test_linear_move_keeps_the_tool_on_the_line():
         assert off_line.max() < 0.002
 
 
+@pytest.mark.parametrize("duration_s", [None, 0.01, 3.0])
+def test_a_straight_line_across_the_base_axis_is_refused_as_a_change_of_configuration_at_any_duration(duration_s):
+    """A line through the waist's axis (x = y = 0) at 150 mm, low enough that the arm cannot reach over: the
+    waist would have to turn half a turn at once. Said so whatever the duration (a too short one too), with
+    nothing written to the servos."""
+    with connect(OMX, sim=True) as session:
+        session.move_to(np.array([0.15, 0.05, 0.15]))
+        before = len(session.sim.log)
+        with pytest.raises(robokin.RobokinError, match=r"needs a change of configuration at 60% of the way "
+                                                       r"\(joint 'waist' would jump\)"):
+            session.move_to(np.array([-0.1, -0.1 / 3, 0.15]), linear=True, duration_s=duration_s)
+        assert [i for i in list(session.sim.log)[before:] if i.inst in (0x03, 0x83, 0x93)] == []
+
+
 def test_servo_that_stops_answering_mid_move_stops_the_move():
     """The others decelerate along the plan inside the limits (from the goal stream the servos received, on
     the simulator's clock) and hold their last goal."""

@@ -12,6 +12,8 @@ it, as a person would have left a real one).
 
 from __future__ import annotations
 
+import json
+import re
 import textwrap
 from collections.abc import Callable
 from pathlib import Path
@@ -117,6 +119,28 @@ def test_move_linear_too_fast_for_the_limits_reads_only(capsys, opened_sims):
     refused(capsys, ["move", OMX, "200", "0", "200", "--linear", "--duration", "0.3", "--sim"], 1,
             "a 0.3 s straight line would exceed the joint limits")
     only_reads(opened_sims)
+
+
+@pytest.mark.parametrize("target", [(200, 0, 200), (150, 100, 150), (100, 150, 100)])
+@pytest.mark.parametrize("duration", ["0.001", "0.01", "0.05"])
+def test_move_linear_with_a_tiny_duration_says_it_is_too_short_and_what_is_enough_reads_only(
+        capsys, opened_sims, target, duration):
+    """Too few waypoints for the line were taken for a change of configuration ('joint … would jump'): the line
+    is continuous, the duration is what is wrong, and the refusal says which duration is enough."""
+    line = refused(capsys, ["move", OMX, *target, "--linear", "--duration", duration, "--sim"], 1,
+                   f"a {float(duration):g} s straight line would exceed the joint limits by ")
+    assert "configuration" not in line and "jump" not in line, line
+    enough = re.search(r"; allow about ([0-9.]+) s$", line)
+    assert enough and 0.5 < float(enough.group(1)) < 3.0, line
+    only_reads(opened_sims)
+
+
+def test_move_linear_in_the_duration_the_refusal_names_arrives(capsys):
+    line = refused(capsys, ["move", OMX, "200", "0", "200", "--linear", "--duration", "0.01", "--sim"], 1,
+                   "allow about")
+    enough_s = float(re.search(r"allow about ([0-9.]+) s", line).group(1))
+    assert run(["move", OMX, "200", "0", "200", "--linear", "--duration", f"{enough_s:g}", "--sim", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["reached"]
 
 
 def test_move_with_a_bad_rate_is_refused_before_the_port_opens(capsys, opened_sims):
