@@ -11,7 +11,8 @@
     python3 tools/dev.py docs [ARGS]       # build the documentation into docs/_build/html (warnings are errors)
 
 The virtual environment lives in ``.venv`` beside ``pyproject.toml``. It is (re)installed whenever
-``pyproject.toml`` changes, so a fresh clone and an old checkout behave the same.
+``pyproject.toml`` changes, so a fresh clone and an old checkout behave the same; ``test`` also compiles the IK
+kernel again whenever its numba sources (``robokin/ik/_jit*.py``) changed since it last compiled it.
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ VENV = ROOT / ".venv"
 BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
 PY = BIN / ("python.exe" if os.name == "nt" else "python")
 STAMP = VENV / ".robokin-installed"
+KERNEL_SOURCES = "robokin/ik/_jit*.py"
+"""The numba sources of the compiled IK kernel (``robokin.ik.compiled.KERNEL_MODULES``), relative to ROOT."""
 
 
 def _say(msg: str) -> None:
@@ -36,36 +39,69 @@ def _say(msg: str) -> None:
 
 
 def _installed() -> dict:
-    """What the stamp says is installed: ``{"pyproject": sha256, "extras": [...]}`` (empty when unknown)."""
+    """What the stamp says is installed: ``{"pyproject": sha256, "extras": [...], "kernel": sha256}`` (the
+    kernel's: its sources' digest when it was last compiled; empty when unknown)."""
     try:
         return json.loads(STAMP.read_text())
     except (OSError, ValueError):
         return {}
 
 
+def kernel_digest(root: Path) -> str:
+    """SHA-256 over the IK kernel's sources under ``root`` (each file's name and bytes, in name order)."""
+    h = hashlib.sha256()
+    for path in sorted(root.glob(KERNEL_SOURCES)):
+        data = path.read_bytes()
+        h.update(f"{path.name}\0{len(data)}\0".encode())
+        h.update(data)
+    return h.hexdigest()
+
+
+def decide(have: dict, now: dict, wanted: set[str], venv_exists: bool) -> tuple[set[str] | None, bool]:
+    """What :func:`ensure_venv` does: (the extras to install, None when the install is current; whether to
+    compile the IK kernel). ``have`` is the stamp, ``now`` the digests as the files are (``pyproject``,
+    ``kernel``). A current install compiles only for ``test`` and only when the kernel's sources changed since
+    its last compile; an install compiles whenever it installs ``test``."""
+    same = have.get("pyproject") == now["pyproject"]
+    if venv_exists and same and wanted <= set(have.get("extras", [])):
+        return None, "test" in wanted and have.get("kernel") != now["kernel"]
+    extras = wanted | set(have.get("extras", [])) if same else set(wanted)  # keep what is there
+    return extras, "test" in extras
+
+
 def ensure_venv(extras: str = "") -> None:
-    """Create ``.venv`` and install the project (editable) with ``extras``, once per pyproject change.
+    """Create ``.venv`` and install the project (editable) with ``extras``, once per pyproject change; for
+    ``test``, compile the IK kernel after an install and whenever its sources changed (:func:`decide`).
 
     ``robokin`` needs no extra (what moving needs: a fresh clone's first move costs little more than a bare
     ``pip install .``); ``test`` installs the test extras and compiles the IK kernel, where it pays."""
-    digest = hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
     have = _installed()
-    wanted = {e for e in extras.split(",") if e}
-    if PY.exists() and have.get("pyproject") == digest and wanted <= set(have.get("extras", [])):
+    now = {"pyproject": hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest(),
+           "kernel": kernel_digest(ROOT)}
+    install, compile_kernel = decide(have, now, {e for e in extras.split(",") if e}, PY.exists())
+    if install is None and not compile_kernel:
         return
-    if not PY.exists():
-        _say(f"creating virtual environment in {VENV}")
-        venv.EnvBuilder(with_pip=True).create(VENV)
-    if have.get("pyproject") == digest:
-        wanted |= set(have.get("extras", []))  # keep what is there
-    target = f".[{','.join(sorted(wanted))}]" if wanted else "."
-    _say(f"installing robokin{target[1:]} and its dependencies (once; pip's own progress is quiet)")
-    subprocess.run([str(PY), "-m", "pip", "install", "-q", "--disable-pip-version-check", "-e", target],
-                   check=True, cwd=ROOT)
-    if "test" in wanted:
-        _say("compiling the IK kernel once (numba caches it beside the sources; a minute or two)")
-        subprocess.run([str(PY), "-m", "robokin.ik.compiled"], check=False, cwd=ROOT)
-    STAMP.write_text(json.dumps({"pyproject": digest, "extras": sorted(wanted)}))
+    stamp = {"pyproject": now["pyproject"], "extras": sorted(have.get("extras", []))}
+    if install is None:
+        stamp["kernel"] = have.get("kernel")
+        _say("the IK kernel's sources (robokin/ik/_jit*.py) changed since it was compiled: compiling it again"
+             if have.get("kernel") else "compiling the IK kernel (its last compile is not recorded; once)")
+    else:
+        if not PY.exists():
+            _say(f"creating virtual environment in {VENV}")
+            venv.EnvBuilder(with_pip=True).create(VENV)
+        target = f".[{','.join(sorted(install))}]" if install else "."
+        _say(f"installing robokin{target[1:]} and its dependencies (once; pip's own progress is quiet)")
+        subprocess.run([str(PY), "-m", "pip", "install", "-q", "--disable-pip-version-check", "-e", target],
+                       check=True, cwd=ROOT)
+        stamp["extras"] = sorted(install)
+        if compile_kernel:
+            _say("compiling the IK kernel once (numba caches it beside the sources; a minute or two)")
+    if compile_kernel:
+        done = subprocess.run([str(PY), "-m", "robokin.ik.compiled"], check=False, cwd=ROOT)
+        if done.returncode == 0:  # a compile that failed is tried again next time
+            stamp["kernel"] = now["kernel"]
+    STAMP.write_text(json.dumps({k: v for k, v in stamp.items() if v is not None}))
 
 
 def _byte_compile(env: dict[str, str]) -> None:
