@@ -25,6 +25,7 @@ from robokin.workspace import (
     check_pose,
     clearance,
     first_clear,
+    first_contact,
     link_names,
     parse_workspace,
     prefer_clear,
@@ -276,6 +277,29 @@ def test_dense_check_finds_every_excursion_a_much_denser_brute_force_finds():
             assert check_pose(OMX, np.array(v.q), ws) is not None
             found += 1
     assert 0 < found < 12   # the sample has clear paths and paths that are not
+
+
+def test_first_contact_says_what_check_path_says_without_the_search_for_the_deepest_point():
+    """On random paths (and ones starting inside, allowed out): a contact exactly where check_path finds a
+    violation, at the configuration where it enters, naming an obstacle that link is in there."""
+    ws = ws_mm({"floor_z": -20, "keep_out": [{"name": "post", "min": [100, -30, -20], "max": [160, 30, 90]}]})
+    rng = np.random.default_rng(11)
+    found = 0
+    for k in range(24):
+        path = np.array([random_q(OMX, rng, 0.05) for _ in range(3)])
+        inside = k % 2 == 1
+        v = check_path(OMX, path, ws, allow_start_inside=inside)
+        c = first_contact(OMX, path, ws, allow_start_inside=inside)
+        assert (c is None) == (v is None)
+        if c is not None and v is not None:
+            found += 1
+            assert c.link == link_names(OMX)[c.link_index]
+            assert check_pose(OMX, np.array(v.q), ws) is not None
+            assert c.message(MM).startswith(f"{c.link} would ")
+            assert ("below the floor (z = -20 mm)" if c.obstacle is Obstacle.FLOOR
+                    else "enter keep-out box 'post' (min [100, -30, -20], max [160, 30, 90] mm)") in c.message(MM)
+    assert 0 < found < 24
+    assert first_contact(OMX, np.zeros((2, OMX.dof)), None) is None
 
 
 def test_clearance_is_the_signed_distance_to_the_nearest_obstacle():

@@ -16,7 +16,15 @@ import numpy as np
 
 from robokin.model.workspace import Workspace
 from robokin.workspace.clear import blocked_target, prefer_clear
-from robokin.workspace.path import Violation, WorkspaceError, blocked, check_path, check_pose
+from robokin.workspace.path import (
+    Contact,
+    Violation,
+    WorkspaceError,
+    blocked,
+    check_path,
+    check_pose,
+    first_contact,
+)
 
 if TYPE_CHECKING:
     from robokin.arm import Arm
@@ -62,6 +70,13 @@ def check_planned(arm: Arm, q_path: np.ndarray, t_s: np.ndarray | None = None) -
     """The first place a planned joint path (N, n) enters the workspace's obstacles (densely, every link), or
     None. A path that starts with a link already inside (the arm stands there now) may take it out."""
     return check_path(arm, q_path, workspace_of(arm), t_s=t_s, allow_start_inside=True)
+
+
+def planned_contact(arm: Arm, q_path: np.ndarray) -> Contact | None:
+    """Where a planned joint path (N, n), checked as :func:`check_planned` checks it, first takes a link into an
+    obstacle, without the violation's point and depth (:func:`~robokin.workspace.path.first_contact`: cheap
+    enough for every control cycle), or None."""
+    return first_contact(arm, q_path, workspace_of(arm), allow_start_inside=True)
 
 
 def require_clear_planned(arm: Arm, q_path: np.ndarray, t_s: np.ndarray | None = None, what: str = "") -> None:

@@ -260,26 +260,36 @@ class _Grace:
         self.pairs = active
 
 
+def _entering(arm: Arm, chunks: Iterator[tuple[np.ndarray, np.ndarray]], ws: Workspace, allow_start_inside: bool
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int] | None:
+    """The chunk where the path first enters an obstacle, as (frame origins P, hits (B, n+1, K), configurations,
+    their fractional sample indices, the index b of the first entering configuration in it), or None; ``chunks``
+    is consumed up to that chunk."""
+    grace = None
+    for Qc, sc in chunks:
+        P = points_base_m(arm, Qc)
+        hit = _hits(P, ws)
+        if allow_start_inside:
+            grace = grace or _Grace(ws, P[0], hit[0])
+            grace.mask(P, hit)
+        if hit.any():
+            return P, hit, Qc, sc, int(np.argmax(hit.any(axis=(1, 2))))
+    return None
+
+
 def _first(arm: Arm, chunks: Iterator[tuple[np.ndarray, np.ndarray]], ws: Workspace,
            allow_start_inside: bool = False) -> _Entry | None:
     """The first configuration that enters an obstacle, in path order, and there the link reaching deepest in
     (:func:`_deepest`), with the deepest point of that link in that obstacle until it leaves."""
-    entry = None
-    grace = None
-    for Qc, sc in chunks:
-        P = points_base_m(arm, Qc)
-        if entry is None:
-            hit = _hits(P, ws)
-            if allow_start_inside:
-                grace = grace or _Grace(ws, P[0], hit[0])
-                grace.mask(P, hit)
-            if not hit.any():
-                continue
-            b = int(np.argmax(hit.any(axis=(1, 2))))
-            entry = _deepest(ws, P[b], hit[b], Qc[b], float(sc[b]))
-            P = P[b:]
-        if not entry.follow(P, ws):
-            break
+    found = _entering(arm, chunks, ws, allow_start_inside)
+    if found is None:
+        return None
+    P, hit, Qc, sc, b = found
+    entry = _deepest(ws, P[b], hit[b], Qc[b], float(sc[b]))
+    if entry.follow(P[b:], ws):
+        for Qc, _ in chunks:
+            if not entry.follow(points_base_m(arm, Qc), ws):
+                break
     return entry
 
 
@@ -301,6 +311,55 @@ def check_pose(arm: Arm, q: np.ndarray | list[float], workspace: Workspace | Non
     return None if entry is None else _violation(arm, entry, workspace)
 
 
+def _path_chunks(arm: Arm, q_path_rad: np.ndarray, workspace: Workspace | None, max_step_m: float
+                 ) -> tuple[np.ndarray, Iterator[tuple[np.ndarray, np.ndarray]], Workspace] | None:
+    """The path (N, n), its configurations to check, in chunks (see :func:`check_path`), and the workspace;
+    None when the workspace forbids nothing (nothing to check)."""
+    if workspace is None or workspace.empty:
+        return None
+    Q = arm.check_q(q_path_rad).reshape(-1, arm.dof)
+    if not max_step_m > 0:
+        raise ValueError(f"max_step_m must be > 0, got {max_step_m!r}")
+    return Q, _dense(Q, _steps(arm, Q, max_step_m)) if len(Q) > 1 else iter([(Q, np.zeros(1))]), workspace
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A link entering an obstacle, without where and how deep (:func:`first_contact`): ``link`` and
+    ``link_index`` as :class:`Violation` has them, ``floor_z_m`` for the floor, ``box`` for a box."""
+
+    link: str
+    link_index: int
+    obstacle: Obstacle
+    box: Box | None
+    floor_z_m: float | None
+
+    def message(self, unit: LengthUnitLike) -> str:
+        """``link 3 (elbow → wrist) would enter keep-out box 'shelf' (min [...], max [...] mm)`` or ``link 3
+        (elbow → wrist) would go below the floor (z = 0 mm)``, in ``unit`` (the config's length unit)."""
+        if self.obstacle is Obstacle.FLOOR:
+            return f"{self.link} would go below the {Workspace(floor_z_m=self.floor_z_m).describe_floor(unit)}"
+        assert self.box is not None
+        return f"{self.link} would enter {self.box.describe(unit)}"
+
+
+def first_contact(arm: Arm, q_path_rad: np.ndarray, workspace: Workspace | None, *,
+                  max_step_m: float = DEFAULT_STEP_M, allow_start_inside: bool = False) -> Contact | None:
+    """Where the joint path ``q_path_rad`` (N, n), checked as :func:`check_path` checks it, first takes a link
+    into an obstacle (the first such link in chain order, the floor before the boxes), or None when it stays
+    clear. Cheap: without the violation's point and depth, whose search costs ten times the check (a guard that
+    asks every control cycle)."""
+    path = _path_chunks(arm, q_path_rad, workspace, max_step_m)
+    found = None if path is None else _entering(arm, path[1], path[2], allow_start_inside)
+    if path is None or found is None:
+        return None
+    _, hit, _, _, b = found
+    link, k = (int(i[0]) for i in np.nonzero(hit[b]))
+    obstacle, box = _obstacle(path[2], k)
+    return Contact(link_names(arm)[link], link, obstacle, box,
+                   path[2].floor_z_m if obstacle is Obstacle.FLOOR else None)
+
+
 def check_path(arm: Arm, q_path_rad: np.ndarray, workspace: Workspace | None, *, t_s: np.ndarray | None = None,
                max_step_m: float = DEFAULT_STEP_M, allow_start_inside: bool = False) -> Violation | None:
     """The first place the joint path ``q_path_rad`` (N, n), followed linearly between its samples, takes a link
@@ -310,17 +369,11 @@ def check_path(arm: Arm, q_path_rad: np.ndarray, workspace: Workspace | None, *,
     ``allow_start_inside``: a path that starts with a link in an obstacle (the arm is there now) may take it out:
     that link may stay in, never deeper than at the start, until it first leaves that obstacle.
     """
-    if workspace is None or workspace.empty:
+    path = _path_chunks(arm, q_path_rad, workspace, max_step_m)
+    entry = None if path is None else _first(arm, path[1], path[2], allow_start_inside)
+    if path is None or entry is None:
         return None
-    Q = arm.check_q(q_path_rad)
-    Q = Q.reshape(-1, arm.dof)
-    if not max_step_m > 0:
-        raise ValueError(f"max_step_m must be > 0, got {max_step_m!r}")
-    chunks = _dense(Q, _steps(arm, Q, max_step_m)) if len(Q) > 1 else iter([(Q, np.zeros(1))])
-    entry = _first(arm, chunks, workspace, allow_start_inside)
-    if entry is None:
-        return None
-    s = entry.s
+    Q, s = path[0], entry.s
     sample = min(int(s), len(Q) - 1)
     fraction = s / (len(Q) - 1) if len(Q) > 1 else 0.0
     time = None
@@ -333,7 +386,7 @@ def check_path(arm: Arm, q_path_rad: np.ndarray, workspace: Workspace | None, *,
         span = float(t[-1] - t[0])
         if span > 0:
             fraction = (time - float(t[0])) / span
-    return _violation(arm, entry, workspace, fraction, sample, time)
+    return _violation(arm, entry, path[2], fraction, sample, time)
 
 
 def require_clear_path(arm: Arm, q_path_rad: np.ndarray, workspace: Workspace | None, *,
