@@ -115,6 +115,35 @@ def test_tracking_a_stream_never_exceeds_velocity_acceleration_step_or_joint_lim
             q_prev, v_prev, dt_prev = q, v, dt
 
 
+@settings(max_examples=100, deadline=None)
+@given(st.lists(finite, min_size=N, max_size=N), st.lists(finite, min_size=N, max_size=N), st.integers(1, 80),
+       st.floats(0.25, 4.0))
+def test_braking_writes_its_braking_path_inside_the_limits(q0, target, cycles, late):
+    """Braking from wherever a stream left the filter (its last cycle late or early by ``late``): the goals
+    :meth:`brake` writes are :meth:`braking_path`'s (which left the filter as it was), each speed change inside
+    the acceleration limit, at rest at the end, no further than v²/(2·0.95·a_max) plus a cycle; a goal taken back
+    with :meth:`restore` leaves the filter as :meth:`save` found it."""
+    f = TrackingFilter(LIMITS, np.array(q0))
+    for k in range(1, cycles + 1):
+        f.observe(np.array(target), k * DT, k * DT)
+        f.track(DT, k * DT if k < cycles else (k - 1 + late) * DT)
+    saved = f.save()
+    path = f.braking_path(DT)
+    assert np.array_equal(f.q, saved.q) and np.array_equal(f.v, saved.v)
+    f.track(DT, (cycles + 1) * DT)
+    f.restore(saved)
+    assert np.array_equal(f.q, saved.q) and np.array_equal(f.v, saved.v)
+    v0, v_prev, written = f.v.copy(), f.v.copy(), [f.q]
+    while not f.at_rest:
+        written.append(f.brake(DT))
+        assert np.all(np.abs(f.v) <= np.abs(v_prev) + 1e-12) and np.all(f.v * v0 >= 0)  # slower, never reversing
+        assert np.all(np.abs(f.v - v_prev) <= LIMITS.a_max * DT * max(1.0, late) + 1e-9)
+        v_prev = f.v.copy()
+        assert len(written) < 10_000
+    np.testing.assert_allclose(np.stack(written), path, rtol=0, atol=1e-12)
+    assert np.all(np.abs(path[-1] - path[0]) <= v0 ** 2 / (2 * 0.95 * LIMITS.a_max) + np.abs(v0) * DT + 1e-9)
+
+
 def test_tracking_a_moving_target_keeps_up_with_it_instead_of_trailing():
     """A target moving at a steady 0.05 m/s (half the prismatic joint's v_max), sampled every cycle: after a few
     tenths of a second the goal is on it, not v²/(2·a) behind as a filter that stops at every target would be."""

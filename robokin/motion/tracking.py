@@ -16,6 +16,9 @@ and stays inside the joint limits (it brakes for a limit in time):
   (BENCHMARKS.md, "Teleoperation").
 - :meth:`TrackingFilter.step` heads for a fixed target and stops there (the hold after a stale stream or a stop:
   the target is :meth:`stopping_point`).
+- :meth:`TrackingFilter.brake` brakes every joint to rest at the filter's acceleration limit; :meth:`braking_path`
+  is the goals it would write, to check before a goal is sent (a workspace guard), :meth:`save` and
+  :meth:`restore` take back a goal that was computed and not sent.
 
 Units: SI (rad or m, per s, per s²), seconds on whatever one clock the caller uses.
 """
@@ -23,6 +26,7 @@ Units: SI (rad or m, per s, per s²), seconds on whatever one clock the caller u
 from __future__ import annotations
 
 import collections
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -170,6 +174,41 @@ class TrackingFilter:
         e = np.clip(np.asarray(target, dtype=float), lim.lower, lim.upper) - self.q
         v_des = np.sign(e) * np.minimum(reach_speed(np.abs(e), lim.a_max, dt_s), np.abs(e) / dt_s)
         return self._advance(v_des, dt_s, dt_s)
+
+    def brake(self, dt_s: float) -> np.ndarray:
+        """The next goal (SI) braking each joint from its velocity to rest, by ``ACCEL_FRACTION · a_max`` a cycle
+        of ``dt_s`` (the most the filter changes a speed by; the first cycle's change as :meth:`_advance` allows
+        it after the last step), inside the joint limits: the second row of :meth:`braking_path`."""
+        path = self.braking_path(dt_s)
+        q_new = path[min(1, len(path) - 1)]
+        self.v = (q_new - self.q) / dt_s
+        self.q = q_new
+        self._t_last_s, self._dt_last_s = None, dt_s
+        return q_new
+
+    def braking_path(self, dt_s: float) -> np.ndarray:
+        """The goals (M, n), SI, braking cycle by cycle from the last goal until every joint is at rest (the
+        first row is the last goal, the last the stopping point): the goals :meth:`brake` writes, to within
+        the rounding of floats. The filter itself does not change."""
+        lim = self.limits
+        dv = ACCEL_FRACTION * lim.a_max * dt_s
+        dv_first = ACCEL_FRACTION * lim.a_max * (dt_s + self._dt_last_s) / 2
+        speed = np.abs(self.v)
+        cycles = int(np.max(np.ceil(np.maximum(speed - dv_first, 0.0) / dv))) + 1 if np.any(speed > 0) else 0
+        k = np.arange(cycles)[:, None]
+        speeds = np.maximum(speed - dv_first - k * dv, 0.0)  # (cycles, n): each cycle's speed, down to 0
+        steps = np.sign(self.v) * speeds * dt_s
+        return np.vstack([self.q[None], np.clip(self.q + np.cumsum(steps, axis=0), lim.lower, lim.upper)])
+
+    def save(self) -> TrackingFilter:
+        """The filter's state (last goal, its velocity, its cycle's timing) for :meth:`restore`; the target
+        estimate is shared, not saved."""
+        return copy.copy(self)  # _advance and brake rebind q, v: the copy keeps the old arrays
+
+    def restore(self, saved: TrackingFilter) -> None:
+        """Back to the state :meth:`save` returned (a goal computed since then is taken back, never sent)."""
+        self.q, self.v = saved.q, saved.v
+        self._t_last_s, self._dt_last_s = saved._t_last_s, saved._dt_last_s
 
     def _advance(self, v_des: np.ndarray, dt_s: float, cycle_s: float) -> np.ndarray:
         """Move at ``v_des`` for ``dt_s`` as far as the limits let: acceleration, velocity, the step limit (per
