@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -13,9 +14,13 @@ import time
 import numpy as np
 import pytest
 
+from robokin.arm import Arm
+from robokin.model.config import load_arm_spec
+from robokin.servos.mapping import joint_limits, joint_mappings
 from robokin.session.arm_session import connect
 from robokin.workspace import WorkspaceError, check_path, check_pose
 from tests.conftest import CONFIGS, ROOT, wait_for
+from tests.motion_checks import TICK_RAD
 from tests.test_cli_bus import sim_bus_process
 from tests.trace_helpers import load_trace
 
@@ -297,3 +302,82 @@ def test_served_arm_refuses_requests_and_targets_out_of_its_workspace(tmp_path):
             arm.close()
         records = load_trace(trace)
     assert records and motion_writes(records) == []
+
+
+def mean_velocities(t: np.ndarray, q: np.ndarray, over_s: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """(indices i (M,), velocities (M, n)): the mean velocity of a goal stream (t_s (N,), q (N, n)) from each goal
+    i over the next ``over_s`` seconds (to the first goal at least that much later), however the cycles fell."""
+    j = np.searchsorted(t, t + over_s)
+    i = np.flatnonzero(j < len(t))
+    return i, (q[j[i]] - q[i]) / (t[j[i]] - t[i])[:, None]
+
+
+def braked(t: np.ndarray, q: np.ndarray, q_rest: np.ndarray, a_max: np.ndarray) -> bool:
+    """Whether a goal stream (t_s (N,), q (N, n)) that comes to rest at ``q_rest`` braked for it: from every goal,
+    the way left to the rest is at least v²/(2·1.1·a_max), v its :func:`mean_velocities` (no more than the
+    velocity at the goal while it slows down; 1.1: the neighbouring tests' tolerance, two ticks for the rounding).
+    A stall of the host between goals does not hide a stop that came too soon."""
+    i, v = mean_velocities(t, q)
+    return bool(np.all((q_rest - q[i]) * np.sign(v) >= v * v / (2 * 1.1 * a_max) - 2 * TICK_RAD))
+
+
+PILLAR = "    - {name: pillar, min: [-60, 120, 0], max: [60, 400, 300]}"
+"""Beside the raised arm: the waist turning from 0° toward 150° with the shoulder at 30° runs the forearm into it
+at about 63°, after some 50° at full speed (the waist's 90°/s)."""
+
+
+def test_a_follower_driven_at_speed_toward_a_box_brakes_in_time_and_follows_again(tmp_path):
+    """``robokin follow`` (leader and follower ``robokin sim-bus`` processes, the follower's with a trace): the
+    hand puts the leader's waist at once beyond the pillar, so the follower's targets lead through it at full
+    speed. Its goal stream, as the servos received it, stays inside the velocity and acceleration limits and
+    braked in time (:func:`braked`: stopping in one cycle from 90°/s, as the stream did before it braked, is an
+    acceleration near 650°/s² in the windows of the limits' check, which a stall of the host at the stop hides;
+    its braking distance is short by some 9° however the cycles fell), no link enters the pillar (checked densely
+    between goals), the follower came to rest short of it, the follow said so once, and when the leader went back
+    the follower followed it."""
+    from tests.test_follow_local import GUARD_S, assert_within_limits, goals, start_follow, two_arms
+
+    cfg = write_arm(tmp_path, PILLAR)
+    spec = load_arm_spec(cfg)
+    arm = Arm(spec)
+    raised, beyond = [0.0, 30.0, 0.0], [150.0, 30.0, 0.0]
+    assert check_pose(arm, np.radians(beyond), spec.workspace) is None, "the target itself is clear"
+
+    def at(q_deg) -> bool:
+        q = goals(ft, cfg)[1]
+        return len(q) > 0 and np.allclose(q[-1], np.radians(q_deg), atol=np.radians(0.3))
+
+    def resting_short() -> bool:
+        q = goals(ft, cfg)[1]
+        return len(q) > 30 and q[-1, 0] > np.radians(30.0) and bool(np.all(q[-30:] == q[-1]))
+
+    with two_arms(tmp_path, cfg, cfg) as (ll, _lt, hand, _lp, fl, ft, _fp):
+        f = start_follow(ll, fl, leader_cfg=cfg, follower_cfg=cfg)
+        try:
+            wait_for(lambda: len(goals(ft, cfg)[0]) > 10, "the follow to stream goals", GUARD_S)
+            hand.pose(raised)
+            wait_for(lambda: at(raised), "the follower raised", GUARD_S)
+            n_raised = len(goals(ft, cfg)[0])
+            hand.pose(beyond)  # at once: the targets jump past the pillar
+            wait_for(resting_short, "the follower at rest, short of the pillar", GUARD_S)
+            n_rest = len(goals(ft, cfg)[0])
+            q_rest = goals(ft, cfg)[1][n_rest - 1]
+            hand.pose(raised)
+            wait_for(lambda: at(raised), "the follower back with the leader", GUARD_S)
+            f.proc.send_signal(signal.SIGINT)
+            rc, out, err = f.wait()
+        finally:
+            f.kill()
+    assert rc == 0 and "Traceback" not in err, err
+    t, q = assert_within_limits(ft, cfg)                                  # (1) inside the limits
+    _, v = mean_velocities(t[n_raised:n_rest], q[n_raised:n_rest], 0.1)
+    assert v[:, 0].max() > 0.8 * np.radians(90.0), "the waist went at speed toward the pillar"
+    _, a_max = joint_limits(spec, joint_mappings(spec))
+    assert braked(t[n_raised:n_rest], q[n_raised:n_rest], q_rest, a_max), "it stopped sooner than it can brake"
+    assert check_path(arm, q, spec.workspace) is None                     # (2) no link in the pillar
+    assert check_pose(arm, q_rest, spec.workspace) is None                # (3) at rest before it
+    assert q_rest[0] > np.radians(40.0), np.degrees(q_rest)
+    held = [line for line in err.splitlines() if "braked and held" in line]
+    assert len(held) == 1, err                                            # (4) said once
+    assert held[0].startswith("robokin follow: the follower braked and held: link ")
+    assert "keep-out box 'pillar'" in held[0], held[0]

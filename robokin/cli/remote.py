@@ -232,7 +232,7 @@ def _open_follower(args: argparse.Namespace, stack: contextlib.ExitStack) -> Any
     session = connect(args.follower, port=args.port, sim=args.sim)
     stack.callback(session.close)
     compile_kernel_in_background()  # the local follower solves IK at the stream's rate
-    return LocalFollower(session, stale_s=args.stale_ms / 1000.0, rate_hz=max(args.rate, 50.0))
+    return LocalFollower(session, stale_s=args.stale_ms / 1000.0, rate_hz=max(args.rate, 50.0), on_event=_say)
 
 
 def _open_remote_follower(args: argparse.Namespace, stack: contextlib.ExitStack) -> Any:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -147,13 +148,17 @@ class RemoteFollower:
 
 
 class LocalFollower:
-    """A follower on this machine's bus (``--port``/``--sim``), followed by a :class:`TargetStream` here."""
+    """A follower on this machine's bus (``--port``/``--sim``), followed by a :class:`TargetStream` here;
+    ``on_event(line)`` hears of the stream braking and holding before an obstacle of the follower's workspace."""
 
-    def __init__(self, session: Any, *, stale_s: float, rate_hz: float) -> None:
+    def __init__(self, session: Any, *, stale_s: float, rate_hz: float,
+                 on_event: Callable[[str], None] | None = None) -> None:
         from robokin.remote.stream import TargetStream
 
         self.session, self.arm = session, session.arm
-        self.stream = TargetStream(session, stale_s=stale_s, rate_hz=rate_hz)
+        say = on_event or (lambda line: None)
+        self.stream = TargetStream(session, stale_s=stale_s, rate_hz=rate_hz,
+                                   on_hold=lambda why: say(f"the follower braked and held: {why}"))
 
     def read_joints(self) -> np.ndarray:
         return self.session.read_joints()

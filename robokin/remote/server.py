@@ -80,7 +80,8 @@ class ArmServer:
         self._torque_on = self._read_torque()
         self._torque_read_s = time.monotonic()
         self.stream = TargetStream(session, stale_s=stale_s, acquire=lambda: self._slot.acquire(blocking=False),
-                                   release=self._stream_done)
+                                   release=self._stream_done,
+                                   on_hold=lambda why: self.log(f"robokin serve: target stream braked and held: {why}"))
         self._decls: list[Any] = []
         self._bad_targets = 0
         self._threads: list[threading.Thread] = []

@@ -8,9 +8,15 @@ writes the result as the servos' goals. When no target has arrived for
 point: the arm decelerates within the acceleration limits and holds, torque on.
 
 With a config ``workspace:``, a target that puts a link below the floor or in a keep-out box is refused when it
-is pushed (:attr:`TargetStream.refusal` says why), and every cycle's step is checked densely before its goal is
-written: a step that would enter an obstacle is not written, and the arm holds where it is (the last clear goal)
-until a target it can reach clear comes.
+is pushed (:attr:`TargetStream.refusal` says why), and the stream keeps one invariant: from the goal just sent,
+braking every joint to rest at the filter's acceleration limit takes no link into an obstacle. Each cycle the
+filter's next goal is sent only if the step to it and its braking path from there
+(:meth:`~robokin.motion.tracking.TrackingFilter.braking_path`: the goals braking would send, one a cycle), as
+the servos receive them (rounded to ticks), stay clear, checked densely (no link point moves more than 1 mm
+between checks). Otherwise the stream sends the next goal of the last goal's braking path, checked clear the
+cycle before, and reports the hold (:attr:`TargetStream.held`; ``on_hold`` once per obstacle while the stream
+runs). The filter's goal is tried again every cycle: the arm comes to rest short of the obstacle and follows
+again as soon as its targets lead somewhere clear.
 """
 
 from __future__ import annotations
@@ -29,8 +35,8 @@ from drivers.errors import DriverError
 from robokin.errors import RobokinError
 from robokin.motion.tracking import FilterLimits, TrackingFilter
 from robokin.session.arm_session import ArmSession
-from robokin.workspace.guard import check_planned, workspace_of
-from robokin.workspace.path import check_pose
+from robokin.workspace.guard import planned_contact, workspace_of
+from robokin.workspace.path import Contact, Obstacle, check_pose
 
 DEFAULT_STALE_S = 0.2
 DEFAULT_STREAM_RATE_HZ = 100.0
@@ -57,11 +63,13 @@ class TargetStream:
     """Follow targets pushed from any thread (:meth:`push`) on ``session``, in a control thread of its own that
     starts with the first target and ends when the stream goes stale or :meth:`stop` is called (after
     decelerating and holding). ``acquire()``/``release()`` claim the arm's one motion slot (a target that
-    arrives while another command moves the arm is refused)."""
+    arrives while another command moves the arm is refused); ``on_hold(message)`` hears of the stream braking for
+    an obstacle, once per obstacle while the stream runs (the message names them, config units)."""
 
     def __init__(self, session: ArmSession, *, stale_s: float = DEFAULT_STALE_S,
                  rate_hz: float = DEFAULT_STREAM_RATE_HZ, acquire: Callable[[], bool] | None = None,
-                 release: Callable[[], None] | None = None, on_cycle: Callable[[], None] | None = None) -> None:
+                 release: Callable[[], None] | None = None, on_cycle: Callable[[], None] | None = None,
+                 on_hold: Callable[[str], None] | None = None) -> None:
         if not stale_s > 0 or not rate_hz > 0:
             raise ValueError(f"stale_s and rate_hz must be > 0, got {stale_s}, {rate_hz}")
         self.session = session
@@ -70,6 +78,8 @@ class TargetStream:
         self._acquire = acquire or (lambda: True)
         self._release = release or (lambda: None)
         self._on_cycle = on_cycle
+        self._on_hold = on_hold
+        self._holds_reported: set[tuple[Obstacle, str | None]] = set()
         self._cv = threading.Condition()
         self._target: np.ndarray | None = None
         self._target_t: float | None = None
@@ -82,7 +92,8 @@ class TargetStream:
         self.refusal = ""
         """Why the last refused target was refused (another command holds the arm, or the workspace)."""
         self.held: str | None = None
-        """The workspace violation the last held step would have made (None: no step was held)."""
+        """Which link the last goal not sent would have taken into which obstacle, itself or braking from it
+        (config units; None: the stream never braked for an obstacle)."""
         self.lags_s: collections.deque[float] = collections.deque(maxlen=5000)
         self.ended: str | None = None
         self.error: str | None = None
@@ -119,6 +130,7 @@ class TargetStream:
             self._stop = False
             self.ended = self.error = None
             self.lags_s.clear()
+            self._holds_reported.clear()
             self._thread = threading.Thread(target=self._run, name="robokin-target-stream", daemon=True)
             self._thread.start()
             return True
@@ -166,19 +178,40 @@ class TargetStream:
 
     def _clear_step(self, filt: TrackingFilter, fresh: np.ndarray | None, t_rx_s: float, t_origin_s: float | None,
                     holding_at: np.ndarray | None) -> np.ndarray:
-        """The filter's next goal (:func:`_next_goal`), or, when the step there would take a link into the
-        workspace's obstacles (checked densely), the goal it holds instead (where it is)."""
-        q_prev = filt.q.copy()
-        q = _next_goal(filt, fresh, t_rx_s, t_origin_s, holding_at, self.dt_s)
-        if workspace_of(self.session.arm) is None:
-            return q
-        v = check_planned(self.session.arm, np.stack([q_prev, q]))
-        if v is None:
-            return q
-        self.held = v.message(self.session.arm.spec.length_unit)
-        filt.q, filt.v = q_prev, np.zeros_like(q_prev)
-        filt.estimate.clear()
-        return q_prev
+        """The filter's next goal (:func:`_next_goal`) when the step there and the braking from it to rest stay
+        clear of the workspace's obstacles (checked densely); else the next goal braking from the last one, whose
+        braking was checked clear when it was sent (the cycle's target is taken up again next cycle)."""
+        arm = self.session.arm
+        if workspace_of(arm) is None:
+            return _next_goal(filt, fresh, t_rx_s, t_origin_s, holding_at, self.dt_s)
+        sent = filt.save()
+        _next_goal(filt, fresh, t_rx_s, t_origin_s, holding_at, self.dt_s)
+        path = self._as_written(np.vstack([sent.q[None], filt.braking_path(self.dt_s)]))
+        contact = planned_contact(arm, path)
+        if contact is None:
+            return filt.q
+        filt.restore(sent)
+        self._report_hold(contact)
+        return filt.brake(self.dt_s)
+
+    def _as_written(self, q_path: np.ndarray) -> np.ndarray:
+        """The joint values (N, n), SI, the servos receive for the goals ``q_path`` (N, n): rounded to ticks as
+        :meth:`~drivers.joints.JointMapping.to_ticks` rounds them (what is checked is what is sent, to the tick)."""
+        ms = self.session.mappings
+        lower, upper = np.array([m.lower for m in ms]), np.array([m.upper for m in ms])
+        zero_tick = np.array([m.zero for m in ms], dtype=float)
+        direction, ticks_per_unit = np.array([m.direction for m in ms]), np.array([m.ticks_per_unit for m in ms])
+        ticks = np.round(zero_tick + direction * np.clip(q_path, lower, upper) * ticks_per_unit)
+        return (ticks - zero_tick) * direction / ticks_per_unit
+
+    def _report_hold(self, contact: Contact) -> None:
+        """:attr:`held`, and ``on_hold`` the first time the stream brakes for this obstacle."""
+        self.held = contact.message(self.session.arm.spec.length_unit)
+        key = (contact.obstacle, None if contact.box is None else contact.box.name)
+        if key not in self._holds_reported:
+            self._holds_reported.add(key)
+            if self._on_hold is not None:
+                self._on_hold(self.held)
 
     def _loop(self, filt: TrackingFilter) -> None:
         holding_at: np.ndarray | None = None
