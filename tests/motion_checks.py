@@ -56,6 +56,13 @@ def unbunched(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return t[keep], q[keep]
 
 
+ACROSS_S = 0.03
+"""The velocity across a stall is measured from a goal this long before it to one this long after it: a host
+that jumps ahead after a stall still shows, and a goal that reached the servos a few ms late (their arrival
+stamps jitter that much on a loaded machine) no longer reads as 1.12 v_max from a single pair of goals (seen
+in a follow test: 101 deg/s on 90)."""
+
+
 def segments(t: np.ndarray, gap_s: float = 0.02) -> list[slice]:
     """The stream cut where the host sent nothing for longer than ``gap_s`` (a stall: the servos stood at the
     last goal meanwhile, which no host can prevent; what the host sends after it is checked)."""
@@ -87,8 +94,8 @@ def windowed(t: np.ndarray, q: np.ndarray, w_s: float = 0.25, gap_s: float = 0.0
              ) -> tuple[np.ndarray, np.ndarray]:
     """(|velocity| max per joint, |acceleration| max per joint) of the goal stream on its own clock, from
     quadratic fits over windows of ``w_s`` seconds inside each stall-free :func:`segments` piece; velocity
-    also from the positions across each stall (a burst after one shows). Goals superseded on arrival are left
-    out first (:func:`unbunched`)."""
+    also from the positions across each stall (:data:`ACROSS_S`; a burst after one shows). Goals superseded
+    on arrival are left out first (:func:`unbunched`)."""
     t, q = unbunched(t, q)
     n = q.shape[1]
     vmax, amax = np.zeros(n), np.zeros(n)
@@ -96,9 +103,10 @@ def windowed(t: np.ndarray, q: np.ndarray, w_s: float = 0.25, gap_s: float = 0.0
         v, a = _fits(t[seg], q[seg], w_s)
         if len(v):
             vmax, amax = np.maximum(vmax, np.abs(v).max(axis=0)), np.maximum(amax, np.abs(a).max(axis=0))
-    gaps = np.flatnonzero(np.diff(t) > gap_s)
-    if len(gaps):
-        vmax = np.maximum(vmax, (np.abs(q[gaps + 1] - q[gaps]) / (t[gaps + 1] - t[gaps])[:, None]).max(axis=0))
+    for g in np.flatnonzero(np.diff(t) > gap_s):
+        a = max(int(np.searchsorted(t, t[g] - ACROSS_S, side="right")) - 1, 0)
+        b = min(int(np.searchsorted(t, t[g + 1] + ACROSS_S)), len(t) - 1)
+        vmax = np.maximum(vmax, np.abs(q[b] - q[a]) / (t[b] - t[a]))
     return vmax, amax
 
 
