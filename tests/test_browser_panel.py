@@ -26,7 +26,7 @@ BROWSER_ARGS = ["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftsh
                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 VIEWPORT = {"width": 820, "height": 620}
 """Small enough to keep software WebGL cheap on two shared cores, large enough for the GUI panel."""
-WAIT_S = 30.0
+WAIT_S = 60.0
 GOAL_POSITION = 116  # X series (ROBOTIS e-manual)
 """Upper bound for any awaited condition (a loaded two-core machine); conditions usually hold in < 1 s."""
 

@@ -213,6 +213,9 @@ def test_server_killed_or_hung_mid_move_is_a_named_error(tmp_path, sig):
         finally:
             arm.close()
         if sig == signal.SIGKILL:  # the arm holds where the stream stopped: torque on, on its last goal, short
+            # (reaped first: the client may see the server's sockets close before the dying process has closed
+            # its port lock, and on a machine loaded to 8 a read in between was refused as "in use")
+            proc.wait(timeout=DEADLINE_S)
             state = servos(link)
             assert state["torque"] == [1, 1, 1, 1]
             assert np.linalg.norm(tool_mm(state["present"]) - [150, -150, 80]) > 10
