@@ -19,6 +19,7 @@ from robokin.workspace import (
     Obstacle,
     Workspace,
     WorkspaceError,
+    WorkspaceFrame,
     blocked,
     blocked_target,
     check_path,
@@ -78,12 +79,30 @@ def test_block_reads_in_config_units_to_metres():
     assert [b.name for b in ws.keep_out] == ["camera", "wall"]
     assert ws.keep_out[0].min_m == pytest.approx((0.15, -0.04, 0.0))
     assert ws.keep_out[1].max_m == pytest.approx((0.5, 0.31, 0.6))
-    assert ws.as_dict(MM) == {"floor_z": -12.5, "keep_out": [
+    assert ws.as_dict(MM) == {"frame": "base", "floor_z": -12.5, "keep_out": [
         {"name": "camera", "min": [150, -40, 0], "max": [250, 40, 120]},
         {"name": "wall", "min": [-500, 300, -20], "max": [500, 310, 600]}]}
     assert ws.describe(MM) == ["floor (z = -12.5 mm)",
                                "keep-out box 'camera' (min [150, -40, 0], max [250, 40, 120] mm)",
                                "keep-out box 'wall' (min [-500, 300, -20], max [500, 310, 600] mm)"]
+
+
+def test_a_world_frame_block_is_checked_against_where_the_base_stands_in_the_world():
+    """``frame: world``: the floor at or below the base origin's world z, no box around it (here frame 0 stands
+    at (40, 0, 100) mm in the world, as a config's ``base:`` may put it)."""
+    origin = (0.04, 0.0, 0.1)
+    ws = parse_workspace({"frame": "world", "floor_z": 60, "keep_out": [{"name": "a", "min": [-5, -5, -5],
+                                                                         "max": [5, 5, 5]}]},
+                         length_unit=MM, base_origin_world_m=origin)
+    assert ws is not None and ws.frame is WorkspaceFrame.WORLD and ws.floor_z_m == pytest.approx(0.06)
+    with pytest.raises(ConfigError, match=r"150 mm is above the base origin \(z = 100"):
+        parse_workspace({"frame": "world", "floor_z": 150}, length_unit=MM, base_origin_world_m=origin)
+    with pytest.raises(ConfigError, match=r"contains the base origin \(40, 0, 100\)"):
+        parse_workspace({"frame": "world", "keep_out": [{"name": "b", "min": [0, -5, 90], "max": [50, 5, 110]}]},
+                        length_unit=MM, base_origin_world_m=origin)
+    # the same numbers in the base frame are judged against frame 0's origin, (0, 0, 0)
+    with pytest.raises(ConfigError, match="60 mm is above the base origin"):
+        parse_workspace({"floor_z": 60}, length_unit=MM, base_origin_world_m=origin)
 
 
 def test_absent_block_is_none_and_empty_block_forbids_nothing():
@@ -95,7 +114,8 @@ def test_absent_block_is_none_and_empty_block_forbids_nothing():
 BAD = [
     ("workspace: [0]\n", 1, "workspace", "expected a mapping"),
     ("workspace:\n  flor_z: 0\n", 2, "workspace.flor_z", "unknown key 'flor_z'; did you mean 'floor_z'? "
-                                                        "valid keys: floor_z, keep_out"),
+                                                        "valid keys: frame, floor_z, keep_out"),
+    ("workspace:\n  frame: up\n", 2, "workspace.frame", "expected one of base, world, got 'up'"),
     ("workspace:\n  floor_z: low\n", 2, "workspace.floor_z", "expected a number (mm), got 'low'"),
     ("workspace:\n  floor_z: .inf\n", 2, "workspace.floor_z", "expected a finite number (mm), got inf"),
     ("workspace:\n  floor_z: 5\n", 2, "workspace.floor_z", "5 mm is above the base origin"),

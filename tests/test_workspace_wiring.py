@@ -101,7 +101,8 @@ def test_check_prints_the_workspace(tmp_path):
            "150] mm)" in " ".join(r.stdout.split())
     r = robokin("check", cfg, "--json")
     assert json.loads(r.stdout)["workspace"] == {
-        "floor_z": 0.0, "keep_out": [{"name": "shelf", "min": [100.0, -300.0, 50.0], "max": [350.0, 300.0, 150.0]}]}
+        "frame": "base", "floor_z": 0.0,
+        "keep_out": [{"name": "shelf", "min": [100.0, -300.0, 50.0], "max": [350.0, 300.0, 150.0]}]}
     r = robokin("check", str(CONFIGS / "lecture_planar_3link.yaml"), "--json")
     assert json.loads(r.stdout)["workspace"] is None
 

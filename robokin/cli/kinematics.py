@@ -83,7 +83,8 @@ def cmd_check(args: argparse.Namespace) -> int:
               f"[{', '.join(f'{v / u.m_per:.6g}' for v in centre)}] {u.length.value} (an upper bound)")
     con.print(f"closed-form IK: {closed}")
     ws_lines = ["none"] if spec.workspace is None else spec.workspace.describe(u.length)
-    con.print(f"workspace (base frame): {'; '.join(ws_lines)}")
+    frame = spec.workspace.frame.value if spec.workspace is not None else "base"
+    con.print(f"workspace ({frame} frame): {'; '.join(ws_lines)}")
     if spec.bus.port or spec.bus.baudrate or spec.bus.protocol:
         con.print(f"bus: port {spec.bus.port or '-'}, {spec.bus.baudrate or '-'} bit/s, "
                   f"protocol {spec.bus.protocol or '-'}")

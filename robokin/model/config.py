@@ -342,7 +342,8 @@ def parse_arm(data: Any, path: str | None = None) -> ArmSpec:
     bus = _bus(ctx, top.get("bus"), line_of(top, "bus"))
     skin = _skin(ctx, top.get("skin"), line_of(top, "skin"), m_per)
     workspace = parse_workspace(top.get("workspace"), length_unit=length_unit, path=path,
-                                line=line_of(top, "workspace"))
+                                line=line_of(top, "workspace"),
+                                base_origin_world_m=tuple(float(v) for v in np.asarray(T_world_base)[:3, 3]))
     _calibrated(ctx, top.get("calibrated"), line_of(top, "calibrated"))
     calibration = _calibration(ctx, top.get("calibration"), line_of(top, "calibration"), joints, raw_joints,
                                m_per, rad_per)

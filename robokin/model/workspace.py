@@ -1,16 +1,20 @@
 """The workspace an arm must stay in: the floor it stands on and keep-out boxes, read from a config's
-``workspace:`` block. Base frame, SI (m) inside; the YAML is in the config's length unit.
+``workspace:`` block. SI (m) inside; the YAML is in the config's length unit.
 
 .. code-block:: yaml
 
-    workspace:                      # optional; config length units, base frame
+    workspace:                      # optional; config length units
+      frame: base                   # base (default): the DH chain's frame 0; world: the frame of targets and FK
       floor_z: 0                    # nothing of the arm below this plane
       keep_out:                     # boxes nothing of the arm may enter
         - {name: camera, min: [150, -40, 0], max: [250, 40, 120]}
 
-The floor is the plane the arm stands on, so it lies at or below the base frame's origin (``floor_z <= 0``): the
-base origin is where the arm is mounted, and the first link leaves it. A box may not contain the base origin
-(every pose would enter it). Touching is allowed: the floor is entered strictly below ``floor_z`` and a box
+``frame: world`` is for a config whose ``base:`` is not how the arm is mounted but how its chain's frame 0 sits in
+the arm's own frame — an import of a URDF, whose base link is where the arm stands with z up, while frame 0 may
+point z down (the SO-101's does). The floor is the plane the arm stands on, so it lies at or below the base origin
+(``floor_z <= 0`` in the base frame; at or below the base origin's z in the world frame): the base origin is where
+the arm is mounted, and the first link leaves it. A box may not contain the base origin (every pose would enter
+it). Touching is allowed: the floor is entered strictly below ``floor_z`` and a box
 strictly inside its faces, each by more than :data:`TOUCH_TOL_M`, so a base standing on ``floor_z = 0`` is clear.
 """
 
@@ -20,18 +24,26 @@ import difflib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from enum import Enum
 from typing import Any, Protocol
 
 from robokin.errors import ConfigError
 from robokin.model.yaml_check import line_of as yaml_line_of
 from robokin.model.yaml_check import show
 
-WORKSPACE_KEYS = ("floor_z", "keep_out")
+WORKSPACE_KEYS = ("frame", "floor_z", "keep_out")
 BOX_KEYS = ("name", "min", "max")
 TOUCH_TOL_M = 1e-6
 """How far (m) a link may reach past the floor or into a box before it counts: touching is not entering."""
 
 LineOf = Callable[[Any, Any], "int | None"]
+
+
+class WorkspaceFrame(str, Enum):
+    """The frame a ``workspace:`` block is written in."""
+
+    BASE = "base"    # the DH chain's frame 0 (the config's ``base:`` places it in the world)
+    WORLD = "world"  # the frame targets are given in and FK reports (``base:`` applied)
 
 
 class LengthUnitLike(Protocol):
@@ -67,7 +79,7 @@ def fmt_config(v_m: float, unit: LengthUnitLike) -> str:
 
 @dataclass(frozen=True)
 class Box:
-    """An axis-aligned keep-out box in the base frame: corners ``min_m`` < ``max_m`` on every axis (m)."""
+    """An axis-aligned keep-out box in the workspace's frame: corners ``min_m`` < ``max_m`` on every axis (m)."""
 
     name: str
     min_m: tuple[float, float, float]
@@ -90,10 +102,11 @@ class Box:
 
 @dataclass(frozen=True)
 class Workspace:
-    """Where the arm may be, base frame: above ``floor_z_m`` (None: no floor) and outside every box."""
+    """Where the arm may be, in ``frame``: above ``floor_z_m`` (None: no floor) and outside every box."""
 
     floor_z_m: float | None = None
     keep_out: tuple[Box, ...] = ()
+    frame: WorkspaceFrame = WorkspaceFrame.BASE
 
     @property
     def empty(self) -> bool:
@@ -113,7 +126,7 @@ class Workspace:
         """The block as ``robokin check --json`` shows it (config units), the YAML's own keys."""
         def out(v: float) -> float:
             return round(v / unit.to_si, 9) + 0.0
-        return {"floor_z": None if self.floor_z_m is None else out(self.floor_z_m),
+        return {"frame": self.frame.value, "floor_z": None if self.floor_z_m is None else out(self.floor_z_m),
                 "keep_out": [{"name": b.name, "min": [out(v) for v in b.min_m], "max": [out(v) for v in b.max_m]}
                              for b in self.keep_out]}
 
@@ -121,8 +134,11 @@ class Workspace:
 class _Reader:
     """Checks one ``workspace:`` block; every error names the file, the line, the key path and the value."""
 
-    def __init__(self, unit: LengthUnitLike, path: str | None, line_of: LineOf) -> None:
+    def __init__(self, unit: LengthUnitLike, path: str | None, line_of: LineOf,
+                 base_origin_world_m: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         self.unit, self.path, self.line_of = unit, path, line_of
+        self.base_origin_world_m = base_origin_world_m
+        self.origin_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the base origin in the block's frame
 
     def fail(self, key: str, message: str, line: int | None) -> ConfigError:
         return ConfigError(message, path=self.path, key=key, line=line)
@@ -169,22 +185,36 @@ class _Reader:
                 raise self.fail(f"{key}.min", f"box {name.strip()!r}: min {axis} = {fmt_config(a, self.unit)} is not "
                                               f"below max {axis} = {fmt_config(b, self.unit)}; a box needs min < "
                                               "max on every axis", self.line_of(m, "min"))
-        if all(a + TOUCH_TOL_M < 0.0 < b - TOUCH_TOL_M for a, b in zip(lo, hi)):
-            raise self.fail(key, f"box {name.strip()!r} contains the base origin (0, 0, 0), where the arm is "
+        if all(a + TOUCH_TOL_M < o < b - TOUCH_TOL_M for a, b, o in zip(lo, hi, self.origin_m)):
+            where = ", ".join(fmt_config(v, self.unit) for v in self.origin_m)
+            raise self.fail(key, f"box {name.strip()!r} contains the base origin ({where}), where the arm is "
                                  "mounted: every pose would enter it", line)
         return Box(name=name.strip(), min_m=lo, max_m=hi)
 
+    def frame(self, m: dict) -> WorkspaceFrame:
+        raw = m.get("frame", WorkspaceFrame.BASE.value)
+        try:
+            return WorkspaceFrame(raw)
+        except ValueError:
+            choices = ", ".join(f.value for f in WorkspaceFrame)
+            raise self.fail("workspace.frame", f"expected one of {choices}, got {show(raw)}",
+                            self.line_of(m, "frame")) from None
+
     def workspace(self, raw: Any, line: int | None) -> Workspace:
         m = self.mapping(raw, "workspace", line, WORKSPACE_KEYS,
-                         "floor_z: Z and/or keep_out: a list of boxes, in config units")
+                         "floor_z: Z and/or keep_out: a list of boxes, in config units; frame: base or world")
+        frame = self.frame(m)
+        self.origin_m = self.base_origin_world_m if frame is WorkspaceFrame.WORLD else (0.0, 0.0, 0.0)
         floor = None
         if m.get("floor_z") is not None:
             floor = self.length(m["floor_z"], "workspace.floor_z", self.line_of(m, "floor_z"))
-            if floor > TOUCH_TOL_M:
+            z0 = self.origin_m[2]
+            if floor > z0 + TOUCH_TOL_M:
                 raise self.fail("workspace.floor_z", f"{fmt_config(floor, self.unit)} {self.unit.value} is above "
-                                                     "the base origin (z = 0, where the arm is mounted); the floor "
-                                                     "is the plane it stands on, at or below z = 0 of the base "
-                                                     "frame", self.line_of(m, "floor_z"))
+                                                     f"the base origin (z = {fmt_config(z0, self.unit)}, where the "
+                                                     "arm is mounted); the floor is the plane it stands on, at or "
+                                                     f"below the base origin in the {frame.value} frame",
+                                self.line_of(m, "floor_z"))
         boxes: list[Box] = []
         raw_boxes = m.get("keep_out")
         if raw_boxes is not None:
@@ -202,19 +232,21 @@ class _Reader:
                                     self.line_of(raw_box, "name"))
                 seen[b.name] = i
                 boxes.append(b)
-        return Workspace(floor_z_m=floor, keep_out=tuple(boxes))
+        return Workspace(floor_z_m=floor, keep_out=tuple(boxes), frame=frame)
 
 
 def parse_workspace(raw: Any, *, length_unit: LengthUnitLike, path: str | None = None, line: int | None = None,
-                    line_of: LineOf | None = None) -> Workspace | None:
+                    line_of: LineOf | None = None,
+                    base_origin_world_m: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Workspace | None:
     """The config's ``workspace:`` value (as :func:`robokin.model.yaml_lines.load_with_lines` parsed it) → a
     :class:`Workspace` in m, or None when absent (``raw`` None).
 
     ``length_unit``: the config's (``spec.length_unit``); ``path``: the file, for messages; ``line``: the line
     of the ``workspace:`` key; ``line_of(container, key)``: the line of an item (default: the ``lines`` maps
     :mod:`robokin.model.yaml_lines` attaches). Raises :class:`~robokin.errors.ConfigError` naming file, line, key path
-    (``workspace.keep_out[0].min``) and value.
+    (``workspace.keep_out[0].min``) and value. ``base_origin_world_m``: where the config's ``base:`` puts frame 0
+    in the world (m), the mounting point a ``frame: world`` block is checked against.
     """
     if raw is None:
         return None
-    return _Reader(length_unit, path, line_of or yaml_line_of).workspace(raw, line)
+    return _Reader(length_unit, path, line_of or yaml_line_of, base_origin_world_m).workspace(raw, line)

@@ -18,7 +18,7 @@ Base frame, SI (m, rad) inside; messages in the config's length unit.
 
 from __future__ import annotations
 
-from robokin.model.workspace import TOUCH_TOL_M, Box, Workspace, parse_workspace
+from robokin.model.workspace import TOUCH_TOL_M, Box, Workspace, WorkspaceFrame, parse_workspace
 from robokin.workspace.clear import blocked_target, clearance, first_clear, prefer_clear
 from robokin.workspace.draw import BoxDrawing, WorkspaceDrawing, workspace_drawing
 from robokin.workspace.guard import (
@@ -54,6 +54,7 @@ __all__ = [
     "Workspace",
     "WorkspaceDrawing",
     "WorkspaceError",
+    "WorkspaceFrame",
     "blocked",
     "blocked_target",
     "check_path",

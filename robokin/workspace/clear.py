@@ -8,9 +8,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from robokin.model.workspace import TOUCH_TOL_M, Workspace, fmt_point
+from robokin.model.workspace import TOUCH_TOL_M, Workspace, WorkspaceFrame, fmt_point
 from robokin.workspace.geometry import segment_box_distance
-from robokin.workspace.path import Violation, blocked, check_pose, points_base_m
+from robokin.workspace.path import Violation, blocked, check_pose, points_ws_m
 
 if TYPE_CHECKING:
     from robokin.arm import Arm
@@ -21,8 +21,10 @@ def blocked_target(arm: Arm, p_world_m: np.ndarray | list[float], workspace: Wor
     the floor or inside a box — as one line in config units, or None. Cheap: ask it before IK."""
     if workspace is None or workspace.empty:
         return None
-    T = np.asarray(arm.spec.T_world_base, dtype=float)
-    p = (np.asarray(p_world_m, dtype=float) - T[:3, 3]) @ T[:3, :3]
+    p = np.asarray(p_world_m, dtype=float)
+    if workspace.frame is WorkspaceFrame.BASE:
+        T = np.asarray(arm.spec.T_world_base, dtype=float)
+        p = (p - T[:3, 3]) @ T[:3, :3]
     unit = arm.spec.length_unit
     where = f"the target {fmt_point(tuple(float(v) for v in p), unit)}"
     if workspace.floor_z_m is not None and p[2] < workspace.floor_z_m - TOUCH_TOL_M:
@@ -39,7 +41,7 @@ def clearance(arm: Arm, q: np.ndarray | list[float], workspace: Workspace | None
     the frame origins after the base (the base origin stands on the floor by definition), a box from the whole
     of every segment. A pose is clear where ``clearance >= -TOUCH_TOL_M`` (up to the search's rounding)."""
     Q = arm.check_q(q)
-    P = points_base_m(arm, np.atleast_2d(Q))
+    P = points_ws_m(arm, np.atleast_2d(Q), workspace)
     best = np.full(len(P), math.inf)
     if workspace is not None and workspace.floor_z_m is not None:
         best = np.minimum(best, P[:, 1:, 2].min(axis=1) - workspace.floor_z_m)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robokin.model.workspace import Box, Workspace
+from robokin.model.workspace import Box, Workspace, WorkspaceFrame
 
 _CORNERS = np.array([[(i >> 0) & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], dtype=float)
 BOX_EDGES = np.array([(i, j) for i in range(8) for j in range(i + 1, 8) if bin(i ^ j).count("1") == 1])
@@ -64,8 +64,9 @@ def workspace_drawing(workspace: Workspace | None, *, T_world_base: np.ndarray |
                       half_size_m: float = 0.5) -> WorkspaceDrawing:
     """What to draw of ``workspace``: the floor as a square of half side ``half_size_m`` (e.g. 1.1 × the arm's
     reach) about the point under the base origin, and the boxes; placed in the world by ``T_world_base`` (the
-    config's ``base:``, ``arm.spec.T_world_base``; default identity)."""
-    T = np.eye(4) if T_world_base is None else np.asarray(T_world_base, dtype=float)
+    config's ``base:``, ``arm.spec.T_world_base``; default identity; ignored for a ``frame: world`` block)."""
+    world = workspace is not None and workspace.frame is WorkspaceFrame.WORLD
+    T = np.eye(4) if T_world_base is None or world else np.asarray(T_world_base, dtype=float)
     if workspace is None:
         return WorkspaceDrawing(None, ())
     floor = None

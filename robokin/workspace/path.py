@@ -1,12 +1,12 @@
 """The arm against its :class:`~robokin.model.workspace.Workspace`: poses, whole paths, clearance, and which IK
 solution to prefer. SI (m, rad) in, messages in the config's units out.
 
-**Links.** The arm is the straight segments between consecutive origins of :meth:`robokin.Arm.frames` (base,
-the DH frames, tool): link k joins frames k−1 and k (k = 1…n), and the tool segment joins the flange frame to
-the tool point. They are tested exactly, in the base frame: a segment is below the floor when its lower end is
-(:data:`~robokin.model.workspace.TOUCH_TOL_M` below ``floor_z`` or more), and in a box when the slab method finds
-a part of it inside the box shrunk by the same tolerance. The base origin stands on the floor (``floor_z <= 0``
-is a rule of the config), so link 1 touching ``floor_z = 0`` at the base is clear.
+**Links.** The arm is the straight segments between consecutive origins of :meth:`robokin.Arm.frames` (base, the DH
+frames, tool): link k joins frames k−1 and k (k = 1…n), and the tool segment joins the flange frame to the tool
+point. They are tested exactly, in the workspace's frame (base, or world): a segment is below the floor when its
+lower end is (:data:`~robokin.model.workspace.TOUCH_TOL_M` below ``floor_z`` or more), and in a box when the slab
+method finds a part of it inside the box shrunk by the same tolerance. The base origin stands on the floor
+(``floor_z <= 0`` is a rule of the config), so link 1 touching ``floor_z = 0`` at the base is clear.
 
 **Paths.** :func:`check_path` follows a joint path piecewise linearly between its samples and checks it at so
 many intermediate configurations that no point of any link moves more than ``max_step_m`` between two checks:
@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from robokin.errors import RobokinError
-from robokin.model.workspace import TOUCH_TOL_M, Box, LengthUnitLike, Workspace, fmt_length, fmt_point
+from robokin.model.workspace import TOUCH_TOL_M, Box, LengthUnitLike, Workspace, WorkspaceFrame, fmt_length, fmt_point
 from robokin.workspace.geometry import segment_box_distance, segment_box_overlap
 
 if TYPE_CHECKING:
@@ -49,13 +49,12 @@ class Obstacle(str, Enum):
 class Violation:
     """The first place a path (or a pose) leaves the workspace.
 
-    ``link`` names the segment (``link 3 (elbow → wrist)``, ``tool (flange → tool point)``), ``link_index`` is
-    its 0-based index (link k is k−1, the tool segment n). ``point_m`` (base frame, m) is the deepest point of that
-    link in the obstacle while it stays in, ``depth_m`` (> 0) how deep. ``q`` (rad / m) is the configuration where
-    it first enters; ``fraction`` (0…1, of the time when the path has times, else of the samples), ``sample``
-    (the path sample at or before it) and ``t_s`` (None without times) say where; ``fraction`` and ``sample``
-    are None for a single pose.
-    """
+    ``link`` names the segment (``link 3 (elbow → wrist)``, ``tool (flange → tool point)``), ``link_index`` is its
+    0-based index (link k is k−1, the tool segment n). ``point_m`` (the workspace's frame, m) is the deepest point
+    of that link in the obstacle while it stays in, ``depth_m`` (> 0) how deep. ``q`` (rad / m) is the configuration
+    where it first enters; ``fraction`` (0…1, of the time when the path has times, else of the samples), ``sample``
+    (the path sample at or before it) and ``t_s`` (None without times) say where; ``fraction`` and ``sample`` are
+    None for a single pose."""
 
     link: str
     link_index: int
@@ -110,9 +109,12 @@ def link_names(arm: Arm) -> list[str]:
     return [*out, f"tool ({ends[-1]} → tool point)"]
 
 
-def points_base_m(arm: Arm, q: np.ndarray) -> np.ndarray:
-    """Frame origins (…, n+2, 3) in the base frame (m) for ``q`` (n,) or (B, n)."""
+def points_ws_m(arm: Arm, q: np.ndarray, workspace: Workspace | None) -> np.ndarray:
+    """Frame origins (…, n+2, 3) in the workspace's frame (m: the base frame, or the world's for ``frame: world``)
+    for ``q`` (n,) or (B, n)."""
     F = arm.frames(q)
+    if workspace is not None and workspace.frame is WorkspaceFrame.WORLD:
+        return F[..., :3, 3]
     T = np.asarray(arm.spec.T_world_base, dtype=float)
     return (F[..., :3, 3] - T[:3, 3]) @ T[:3, :3]
 
@@ -175,7 +177,7 @@ def blocked(arm: Arm, Q: np.ndarray, workspace: Workspace | None) -> np.ndarray:
     Q = arm.check_q(Q).reshape(-1, arm.dof)
     if workspace is None or workspace.empty:
         return np.zeros(len(Q), dtype=bool)
-    return _hits(points_base_m(arm, Q), workspace).any(axis=(1, 2))
+    return _hits(points_ws_m(arm, Q, workspace), workspace).any(axis=(1, 2))
 
 
 def _obstacle(ws: Workspace, k: int) -> tuple[Obstacle, Box | None]:
@@ -267,7 +269,7 @@ def _entering(arm: Arm, chunks: Iterator[tuple[np.ndarray, np.ndarray]], ws: Wor
     is consumed up to that chunk."""
     grace = None
     for Qc, sc in chunks:
-        P = points_base_m(arm, Qc)
+        P = points_ws_m(arm, Qc, ws)
         hit = _hits(P, ws)
         if allow_start_inside:
             grace = grace or _Grace(ws, P[0], hit[0])
@@ -288,7 +290,7 @@ def _first(arm: Arm, chunks: Iterator[tuple[np.ndarray, np.ndarray]], ws: Worksp
     entry = _deepest(ws, P[b], hit[b], Qc[b], float(sc[b]))
     if entry.follow(P[b:], ws):
         for Qc, _ in chunks:
-            if not entry.follow(points_base_m(arm, Qc), ws):
+            if not entry.follow(points_ws_m(arm, Qc, ws), ws):
                 break
     return entry
 
