@@ -37,3 +37,6 @@ calibration:                 # the poses 'robokin calibrate' asks for, joints in
     - {name: reach, joints: [30, 30, 30, 30, 30],
        say: "turned 30 deg left, upper arm leaning 30 deg forward, forearm tipped 30 deg down, gripper swung
              30 deg back toward the base, gripper rolled 30 deg counter-clockwise seen from above"}
+workspace:                   # the URDF's base link is where the arm stands, z up (its DH frame 0 may point
+  frame: world                 # z down, as the SO-101's does): nothing of the arm below the table
+  floor_z: 0

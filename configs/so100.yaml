@@ -33,3 +33,6 @@ joints:
   - {name: wrist_flex, type: revolute, a: 0, alpha: -90, d: 0, theta: -55.0882879009, limits: [-143.2394487827, 68.7549354157], max_velocity: 57.2957795131, servo: {id: 4, model: STS3215, zero_tick: 2472}}
   - {name: wrist_roll, type: revolute, a: 0, alpha: 0, d: -60.1, theta: 0, limits: [-179.9, 179.9], max_velocity: 57.2957795131, servo: {id: 5, model: STS3215}}
 bus: {baudrate: 1000000}
+workspace:                   # the URDF's base link is where the arm stands, z up (its DH frame 0 may point
+  frame: world                 # z down, as the SO-101's does): nothing of the arm below the table
+  floor_z: 0

@@ -33,3 +33,6 @@ joints:
   - {name: wrist_flex, type: revolute, a: -0.000173055, alpha: 90.0002102098, d: -0.178135829, theta: -87.7928811275, limits: [-94.9998401795, 94.9998401795], max_velocity: 180, servo: {id: 4, model: STS3215}}
   - {name: wrist_roll, type: revolute, a: -7.903010614, alpha: 0, d: -159.2274, theta: -1.2075807249, limits: [-157.211024617, 162.7893417104], max_velocity: 180, servo: {id: 5, model: STS3215}}
 bus: {baudrate: 1000000}
+workspace:                   # the URDF's base link is where the arm stands, z up (its DH frame 0 may point
+  frame: world                 # z down, as the SO-101's does): nothing of the arm below the table
+  floor_z: 0

@@ -9,12 +9,14 @@ import hashlib
 import math
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import yaml
 
 from robokin import Arm, load_arm_spec
+from robokin.workspace import WorkspaceFrame, check_pose
 from tests.conftest import CONFIGS, ROOT
 from tests.urdf_reference import reference_fk
 from tools import import_shipped_urdfs as shipped
@@ -69,3 +71,20 @@ def test_check_and_move_on_the_simulated_bus(config, target):
                            timeout=300)
         assert r.returncode == 0, (argv, r.stderr)
     assert "reached" in r.stdout
+
+
+@pytest.mark.parametrize("config", sorted(ARMS))
+def test_the_table_is_a_floor_the_arm_may_not_enter(config):
+    """The URDF's base link is where the arm stands, z up, while its DH frame 0 may point down (the SO-101's):
+    every shipped import has ``workspace: {frame: world, floor_z: 0}``, so a target under the table is refused
+    before a bus opens and the arm at home is clear of the floor. (In the base frame the same floor would put the
+    SO-101's whole arm below it.)"""
+    arm = Arm(load_arm_spec(CONFIGS / config))
+    ws = arm.spec.workspace
+    assert ws is not None and ws.frame is WorkspaceFrame.WORLD and ws.floor_z_m == 0.0
+    assert check_pose(arm, arm.home_q(), ws) is None
+    r = subprocess.run([sys.executable, "-m", "robokin", "move", str(CONFIGS / config), "150", "0", "-30", "--sim"],
+                       capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert r.returncode == 1 and "below the floor" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    if config.startswith("so101"):
+        assert check_pose(arm, arm.home_q(), replace(ws, frame=WorkspaceFrame.BASE)) is not None

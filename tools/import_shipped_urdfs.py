@@ -64,6 +64,11 @@ class Shipped:
     tail: str = ""  # YAML appended as it stands (the calibration poses: what to say is not in a URDF)
 
 
+FLOOR = """workspace:                   # the URDF's base link is where the arm stands, z up (its DH frame 0 may point
+  frame: world                 # z down, as the SO-101's does): nothing of the arm below the table
+  floor_z: 0
+"""
+
 OMX_POSES = """calibration:                 # the poses 'robokin calibrate' asks for, joints in config units (deg)
   # file: omx_calibration.yaml     # add once 'robokin calibrate ... --calibration FILE' has written it
   poses:
@@ -157,7 +162,7 @@ def config_text(arm: Shipped) -> str:
                                   "copy": f"tests/data/urdf/{arm.urdf}", "licence": "Apache-2.0"},
                           description=arm.description, servos=arm.servos, bus=arm.bus, comments=arm.comments,
                           max_velocity=arm.max_velocity, limits=arm.limits)
-    return import_urdf(DATA / arm.urdf, tip=arm.tip, name=arm.name, extras=extras).text + arm.tail
+    return import_urdf(DATA / arm.urdf, tip=arm.tip, name=arm.name, extras=extras).text + arm.tail + FLOOR
 
 
 def main(argv: list[str] | None = None) -> int:
