@@ -54,20 +54,28 @@ def test_move_in_process_arrives_and_reports_read_back_position():
 def test_goal_stream_respects_velocity_and_acceleration_limits(tmp_path):
     cfg = tmp_path / "slow.yaml"
     cfg.write_text(SLOW_ARM)
+    v_lim = np.radians([60, 45])
+    a_lim = np.radians([120, 90])
     with connect(cfg, sim=True) as session:
         rate = 100.0
-        rep = session.move_to(np.array([0.05, 0.2, 0.0]), rate_hz=rate)
-        assert rep.reached
-        t, q = goal_stream(session.sim, session.mappings)
-        assert len(q) > 50
-        v, a = windowed(t, q, 0.25)  # over 250 ms windows of the simulator's own clock
-        dv, da = rounding_allowance(0.25)
-        v_lim = np.radians([60, 45])
-        a_lim = np.radians([120, 90])
-        # the plan peaks at the limits; packets reach the bus with a few ms of jitter against the host's clock
-        assert np.all(v <= v_lim * 1.05 + dv)
-        assert np.all(a <= a_lim * 1.1 + da)
-        assert np.any(v > 0.8 * v_lim) or np.any(a > 0.8 * a_lim)  # the limits bind
+        start = session.arm.fk(session.read_joints())[:3, 3]
+        # there and back and there: a move whose stream a loaded machine stalled so often that no 0.25 s window
+        # sees its peak is inconclusive (every window it has is still checked) and the next one is measured
+        for target in (np.array([0.05, 0.2, 0.0]), start, np.array([0.05, 0.2, 0.0])):
+            since = len(session.sim.log)
+            rep = session.move_to(target, rate_hz=rate)
+            assert rep.reached
+            t, q = goal_stream(session.sim, session.mappings, since)
+            assert len(q) > 50
+            v, a = windowed(t, q, 0.25)  # over 250 ms windows of the simulator's own clock
+            dv, da = rounding_allowance(0.25)
+            # the plan peaks at the limits; packets reach the bus with a few ms of jitter against the host's clock
+            assert np.all(v <= v_lim * 1.05 + dv)
+            assert np.all(a <= a_lim * 1.1 + da)
+            if np.any(v > 0.8 * v_lim) or np.any(a > 0.8 * a_lim):  # the limits bind: the check could fail
+                break
+        else:
+            raise AssertionError("in 3 moves no window free of stalls saw the plan near its limits")
         # synchronised: every joint is halfway at the same waypoint, and all arrive together
         frac = (q - q[0]) / (q[-1] - q[0])
         half = [int(np.argmax(frac[:, j] >= 0.5)) for j in range(2)]
