@@ -8,9 +8,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from robokin.model.workspace import TOUCH_TOL_M, Workspace, WorkspaceFrame, fmt_point
+from robokin.model.workspace import TOUCH_TOL_M, Workspace, fmt_point
 from robokin.workspace.geometry import segment_box_distance
-from robokin.workspace.path import Violation, blocked, check_pose, points_ws_m
+from robokin.workspace.path import Violation, blocked, check_pose, in_workspace_frame, points_ws_m
 
 if TYPE_CHECKING:
     from robokin.arm import Arm
@@ -21,10 +21,7 @@ def blocked_target(arm: Arm, p_world_m: np.ndarray | list[float], workspace: Wor
     the floor or inside a box — as one line in config units, or None. Cheap: ask it before IK."""
     if workspace is None or workspace.empty:
         return None
-    p = np.asarray(p_world_m, dtype=float)
-    if workspace.frame is WorkspaceFrame.BASE:
-        T = np.asarray(arm.spec.T_world_base, dtype=float)
-        p = (p - T[:3, 3]) @ T[:3, :3]
+    p = in_workspace_frame(arm, p_world_m, workspace)
     unit = arm.spec.length_unit
     where = f"the target {fmt_point(tuple(float(v) for v in p), unit)}"
     if workspace.floor_z_m is not None and p[2] < workspace.floor_z_m - TOUCH_TOL_M:

@@ -109,14 +109,19 @@ def link_names(arm: Arm) -> list[str]:
     return [*out, f"tool ({ends[-1]} → tool point)"]
 
 
-def points_ws_m(arm: Arm, q: np.ndarray, workspace: Workspace | None) -> np.ndarray:
-    """Frame origins (…, n+2, 3) in the workspace's frame (m: the base frame, or the world's for ``frame: world``)
-    for ``q`` (n,) or (B, n)."""
-    F = arm.frames(q)
+def in_workspace_frame(arm: Arm, p_world_m: np.ndarray, workspace: Workspace | None) -> np.ndarray:
+    """Points (…, 3) of the world frame (m) in the workspace's frame: the base frame, or the world itself for a
+    ``frame: world`` block."""
+    p = np.asarray(p_world_m, dtype=float)
     if workspace is not None and workspace.frame is WorkspaceFrame.WORLD:
-        return F[..., :3, 3]
+        return p
     T = np.asarray(arm.spec.T_world_base, dtype=float)
-    return (F[..., :3, 3] - T[:3, 3]) @ T[:3, :3]
+    return (p - T[:3, 3]) @ T[:3, :3]
+
+
+def points_ws_m(arm: Arm, q: np.ndarray, workspace: Workspace | None) -> np.ndarray:
+    """Frame origins (…, n+2, 3) in the workspace's frame (m) for ``q`` (n,) or (B, n)."""
+    return in_workspace_frame(arm, arm.frames(q)[..., :3, 3], workspace)
 
 
 def speed_bounds(arm: Arm, q_path: np.ndarray | None = None) -> np.ndarray:
