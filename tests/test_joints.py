@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -11,6 +12,9 @@ from hypothesis import strategies as st
 from drivers.control_table import model
 from drivers.errors import DriverError
 from drivers.joints import JointMapping
+from robokin import load_arm_spec
+from robokin.servos.mapping import as_written, joint_mappings
+from tests.conftest import CONFIGS
 
 XM = model("XM430-W350")
 
@@ -60,3 +64,14 @@ def test_bad_mappings_refused():
 def test_round_trip_within_one_tick(value, direction, gear, zero):
     j = JointMapping(1, XM, -3.0, 3.0, zero_tick=zero, direction=direction, gear_ratio=gear)
     assert abs(j.from_ticks(j.to_ticks(value)) - value) <= 0.5 / j.ticks_per_unit + 1e-12
+
+
+@pytest.mark.parametrize("config", ["openmanipulator_x.yaml", "so101.yaml", "koch_v1_1.yaml", "widowx_250_6dof.yaml"])
+def test_a_path_as_written_is_each_value_through_its_mapping(config):
+    """robokin.servos.mapping.as_written (whole paths at once, for the stream's workspace guard) gives exactly what
+    to_ticks then from_ticks give value by value: clamped, rounded to the tick, read back; also beyond the limits."""
+    ms = joint_mappings(load_arm_spec(CONFIGS / config))
+    lo, hi = np.array([m.lower for m in ms]), np.array([m.upper for m in ms])
+    q = np.random.default_rng(7).uniform(lo - 0.3, hi + 0.3, (200, len(ms)))
+    expected = np.array([[m.from_ticks(m.to_ticks(v)) for m, v in zip(ms, row)] for row in q])
+    np.testing.assert_array_equal(as_written(ms, q), expected)

@@ -34,6 +34,7 @@ from drivers.control_table import Register
 from drivers.errors import DriverError
 from robokin.errors import RobokinError
 from robokin.motion.tracking import FilterLimits, TrackingFilter
+from robokin.servos.mapping import as_written
 from robokin.session.arm_session import ArmSession
 from robokin.workspace.guard import planned_contact, workspace_of
 from robokin.workspace.path import Contact, Obstacle, check_pose
@@ -186,23 +187,13 @@ class TargetStream:
             return _next_goal(filt, fresh, t_rx_s, t_origin_s, holding_at, self.dt_s)
         sent = filt.save()
         _next_goal(filt, fresh, t_rx_s, t_origin_s, holding_at, self.dt_s)
-        path = self._as_written(np.vstack([sent.q[None], filt.braking_path(self.dt_s)]))
+        path = as_written(self.session.mappings, np.vstack([sent.q[None], filt.braking_path(self.dt_s)]))
         contact = planned_contact(arm, path)
         if contact is None:
             return filt.q
         filt.restore(sent)
         self._report_hold(contact)
         return filt.brake(self.dt_s)
-
-    def _as_written(self, q_path: np.ndarray) -> np.ndarray:
-        """The joint values (N, n), SI, the servos receive for the goals ``q_path`` (N, n): rounded to ticks as
-        :meth:`~drivers.joints.JointMapping.to_ticks` rounds them (what is checked is what is sent, to the tick)."""
-        ms = self.session.mappings
-        lower, upper = np.array([m.lower for m in ms]), np.array([m.upper for m in ms])
-        zero_tick = np.array([m.zero for m in ms], dtype=float)
-        direction, ticks_per_unit = np.array([m.direction for m in ms]), np.array([m.ticks_per_unit for m in ms])
-        ticks = np.round(zero_tick + direction * np.clip(q_path, lower, upper) * ticks_per_unit)
-        return (ticks - zero_tick) * direction / ticks_per_unit
 
     def _report_hold(self, contact: Contact) -> None:
         """:attr:`held`, and ``on_hold`` the first time the stream brakes for this obstacle."""

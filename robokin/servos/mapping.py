@@ -122,6 +122,19 @@ def goal_ticks(mappings: list[JointMapping], q: np.ndarray, q_start: np.ndarray)
     return out
 
 
+def as_written(mappings: list[JointMapping], q: np.ndarray) -> np.ndarray:
+    """The joint values (…, n), rad / m, the servos receive for goals ``q`` (…, n): clamped to the limits and
+    rounded to ticks as :meth:`~drivers.joints.JointMapping.to_ticks` does it, read back as
+    :meth:`~drivers.joints.JointMapping.from_ticks` does, for whole paths at once (a guard checks every cycle
+    what is sent, to the tick; per value through the mappings that costs ~0.8 ms a cycle for a 40-goal path)."""
+    lower, upper = np.array([m.lower for m in mappings]), np.array([m.upper for m in mappings])
+    zero_tick = np.array([m.zero for m in mappings], dtype=float)
+    direction = np.array([m.direction for m in mappings], dtype=float)
+    ticks_per_unit = np.array([m.ticks_per_unit for m in mappings], dtype=float)
+    ticks = np.round(zero_tick + direction * np.clip(q, lower, upper) * ticks_per_unit)
+    return (ticks - zero_tick) * direction / ticks_per_unit
+
+
 def arm_limits(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
     """(v_max, a_max) per joint, SI, exactly as a session on this arm plans within them (no bus opened)."""
     return joint_limits(arm.spec, joint_mappings(arm.spec))
