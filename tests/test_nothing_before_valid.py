@@ -259,26 +259,15 @@ def motion_file(tmp_path: Path, text: str) -> Path:
     return path
 
 
-def test_play_a_motion_for_another_arm_is_refused_before_the_port_opens(capsys, opened_sims, tmp_path):
-    path = motion_file(tmp_path, """\
-        arm: another_arm
-        units: {length: mm, angle: deg}
-        keyframes:
-        - {name: a, joints: [0, 0, 0, 0]}
-        """)
-    refused(capsys, ["play", path, OMX, "--sim"], 2, "the motion was taught on 'another_arm'")
-    nothing_opened(opened_sims)
-
-
-def test_play_faster_than_the_limits_is_refused_before_the_port_opens(capsys, opened_sims, tmp_path):
-    path = motion_file(tmp_path, """\
-        arm: openmanipulator_x
-        units: {length: mm, angle: deg}
-        keyframes:
-        - {name: a, joints: [0, 0, 0, 0]}
-        - {name: b, joints: [60, 0, 0, 0], t: 0.2}
-        """)
-    refused(capsys, ["play", path, OMX, "--sim"], 1, "acceleration limit")
+@pytest.mark.parametrize("arm, second, code, cause", [
+    ("another_arm", "", 2, "the motion was taught on 'another_arm'"),
+    ("openmanipulator_x", "- {name: b, joints: [60, 0, 0, 0], t: 0.2}\n", 1, "acceleration limit"),
+], ids=["for-another-arm", "faster-than-the-limits"])
+def test_play_a_motion_it_cannot_play_is_refused_before_the_port_opens(capsys, opened_sims, tmp_path, arm, second,
+                                                                       code, cause):
+    path = motion_file(tmp_path, f"arm: {arm}\nunits: {{length: mm, angle: deg}}\nkeyframes:\n"
+                                 f"- {{name: a, joints: [0, 0, 0, 0]}}\n{second}")
+    refused(capsys, ["play", path, OMX, "--sim"], code, cause)
     nothing_opened(opened_sims)
 
 
@@ -323,22 +312,15 @@ def test_servo_reboot_of_a_missing_id_writes_nothing(capsys):
 
 # ---------------------------------------------------------------------------------------------- panel
 def test_panel_targets_it_refuses_leave_the_servos_alone():
-    from robokin.panel import Panel
+    from tests.test_panel import reporting_panel
 
-    with connect(OMX, sim=True) as session:
-        panel = Panel(session, http_port=0)
-        reports: list[tuple[str, str, bool]] = []
-        panel.on_report(lambda *r: reports.append(r))
-        try:
-            panel.controller_id = 1
-            outcome = panel.move_to(1, np.array([0.9, 0.0, 0.0]), False)
-            if outcome is None:  # refused by the move's own thread
-                wait_for(lambda: reports, "the move's outcome")
-                outcome = reports[-1][1]
-            assert "unreachable" in outcome, outcome
-            assert changes(session.sim.trace_records()) == []
-        finally:
-            panel.close()
+    with connect(OMX, sim=True) as session, reporting_panel(session, 1) as (panel, reports):
+        outcome = panel.move_to(1, np.array([0.9, 0.0, 0.0]), False)
+        if outcome is None:  # refused by the move's own thread
+            wait_for(lambda: reports, "the move's outcome")
+            outcome = reports[-1][1]
+        assert "unreachable" in outcome, outcome
+        assert changes(session.sim.trace_records()) == []
 
 
 # ---------------------------------------------------------------------------------------------- serve, follow

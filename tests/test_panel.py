@@ -3,6 +3,10 @@ the arm, the token rule, registers by name, the CLI's one-line errors."""
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pytest
 
@@ -17,6 +21,9 @@ from robokin.session.arm_session import connect
 from tests.conftest import CONFIGS
 from tests.test_browser_panel import servo_joints, wait_for
 
+if TYPE_CHECKING:
+    from robokin.panel import Panel
+
 OMX = CONFIGS / "openmanipulator_x.yaml"
 
 
@@ -24,6 +31,22 @@ OMX = CONFIGS / "openmanipulator_x.yaml"
 def session():
     with connect(OMX, sim=True) as s:
         yield s
+
+
+@contextlib.contextmanager
+def reporting_panel(session, controller_id: int) -> Iterator[tuple[Panel, list[tuple[str, str, bool]]]]:
+    """A Panel on ``session`` (no page) controlled by page ``controller_id``, with every report it makes
+    (tab, text, error) collected in the list; closed at the end."""
+    from robokin.panel import Panel
+
+    panel = Panel(session, http_port=0)
+    reports: list[tuple[str, str, bool]] = []
+    panel.on_report(lambda *r: reports.append(r))
+    try:
+        panel.controller_id = controller_id
+        yield panel, reports
+    finally:
+        panel.close()
 
 
 # ---------------------------------------------------------------------------------------------- scene
@@ -217,58 +240,42 @@ def test_panel_verb_serves_the_page_until_sigterm():
 
 
 def test_hardware_errors_are_reported_where_they_happen_and_a_reboot_clears_them():
-    from robokin.panel import Panel
     from robokin.panel.registers import reboot
 
-    with connect(OMX, sim=True) as session:
-        panel = Panel(session, http_port=0)
-        reports: list[tuple[str, str, bool]] = []
-        panel.on_report(lambda *r: reports.append(r))
-        try:
-            panel.controller_id = 1
-            before = len(session.sim.log)
-            assert panel.jog(1, np.radians([60.0, 0.0, 0.0, 0.0])) is None
-            wait_for(lambda: len([i for i in list(session.sim.log)[before:] if i.inst == 0x83]) > 5, "the jog stream")
-            session.sim.servo(12).trip()  # overload mid-move
-            wait_for(lambda: reports, "the jog's outcome")
-            tab, text, error = reports[-1]
-            assert tab == "arm" and error
-            assert "servo 12 raised a hardware alert" in text and "reboot" in text and "\n" not in text
-            assert session.sim.servo(12).get(Register.HARDWARE_ERROR_STATUS) != 0
-            assert "rebooted" in reboot(session, 12)
-            assert session.sim.servo(12).get(Register.HARDWARE_ERROR_STATUS) == 0
-            session.sim.faults.silent = {13}  # a servo that stops answering shows in the live view
-            panel.joints_now()
-            assert "servo 13" in (panel.live_error or "")
-            session.sim.faults.silent = set()
-            panel.joints_now()
-            assert panel.live_error is None
-        finally:
-            panel.close()
+    with connect(OMX, sim=True) as session, reporting_panel(session, 1) as (panel, reports):
+        before = len(session.sim.log)
+        assert panel.jog(1, np.radians([60.0, 0.0, 0.0, 0.0])) is None
+        wait_for(lambda: len([i for i in list(session.sim.log)[before:] if i.inst == 0x83]) > 5, "the jog stream")
+        session.sim.servo(12).trip()  # overload mid-move
+        wait_for(lambda: reports, "the jog's outcome")
+        tab, text, error = reports[-1]
+        assert tab == "arm" and error
+        assert "servo 12 raised a hardware alert" in text and "reboot" in text and "\n" not in text
+        assert session.sim.servo(12).get(Register.HARDWARE_ERROR_STATUS) != 0
+        assert "rebooted" in reboot(session, 12)
+        assert session.sim.servo(12).get(Register.HARDWARE_ERROR_STATUS) == 0
+        session.sim.faults.silent = {13}  # a servo that stops answering shows in the live view
+        panel.joints_now()
+        assert "servo 13" in (panel.live_error or "")
+        session.sim.faults.silent = set()
+        panel.joints_now()
+        assert panel.live_error is None
 
 
 def test_stop_pressed_while_a_move_is_planned_still_stops_it():
     """Stop between Move and the first streamed goal (IK and planning) must not be lost."""
-    from robokin.panel import Panel
 
-    with connect(OMX, sim=True) as session:
-        panel = Panel(session, http_port=0)
-        reports: list[tuple[str, str, bool]] = []
-        panel.on_report(lambda *r: reports.append(r))
-        try:
-            panel.controller_id = 1
-            with session.lock:  # hold the bus: the move cannot start streaming yet
-                assert panel.move_to(1, np.array([0.15, 0.15, 0.1]), False, speed_m_s=0.05) is None
-                wait_for(lambda: panel.runner.busy, "the move to be under way")
-                assert not session.moving
-                panel.stop()
-            wait_for(lambda: reports, "the move's outcome")
-            tab, text, error = reports[-1]
-            assert tab == "target" and error and text.startswith("stopped: interrupted"), text
-            p = session.arm.fk(servo_joints(session))[:3, 3]
-            assert np.linalg.norm(p - [0.15, 0.15, 0.1]) > 0.05  # nowhere near the target
-        finally:
-            panel.close()
+    with connect(OMX, sim=True) as session, reporting_panel(session, 1) as (panel, reports):
+        with session.lock:  # hold the bus: the move cannot start streaming yet
+            assert panel.move_to(1, np.array([0.15, 0.15, 0.1]), False, speed_m_s=0.05) is None
+            wait_for(lambda: panel.runner.busy, "the move to be under way")
+            assert not session.moving
+            panel.stop()
+        wait_for(lambda: reports, "the move's outcome")
+        tab, text, error = reports[-1]
+        assert tab == "target" and error and text.startswith("stopped: interrupted"), text
+        p = session.arm.fk(servo_joints(session))[:3, 3]
+        assert np.linalg.norm(p - [0.15, 0.15, 0.1]) > 0.05  # nowhere near the target
 
 
 # ---------------------------------------------------------------------------------------------- skin

@@ -222,28 +222,21 @@ def test_a_target_stream_refuses_blocked_targets_and_holds_before_a_box(tmp_path
 
 
 def test_panel_jog_into_a_box_is_refused_where_it_was_asked_and_draws_the_workspace(tmp_path):
-    from robokin.panel import Panel
     from robokin.panel.scene import add_workspace
+    from tests.test_panel import reporting_panel
 
     cfg = write_arm(tmp_path, SHELF)
-    with connect(cfg, sim=True) as s:
-        panel = Panel(s, http_port=0)
-        reports: list[tuple[str, str, bool]] = []
-        panel.on_report(lambda tab, text, error: reports.append((tab, text, error)))
-        try:
-            panel.controller_id = 7
-            n = len(s.sim.trace_records())
-            assert panel.jog(7, np.radians([0.0, 100.0, 0.0])) is None
-            wait_for(lambda: reports, "the jog's outcome")
-            tab, text, error = reports[-1]
-            assert error and tab == "arm" and "keep-out box 'shelf'" in text, reports
-            assert motion_writes(s.sim.trace_records()[n:]) == []
-            handles = add_workspace(panel._server.scene, s.arm)
-            box = next(h for h in handles if type(h).__name__ == "BoxHandle")
-            np.testing.assert_allclose(box.position, [0.225, 0.0, 0.1], atol=1e-12)   # the config's box, in m
-            np.testing.assert_allclose(box.dimensions, [0.25, 0.6, 0.1], atol=1e-12)
-        finally:
-            panel.close()
+    with connect(cfg, sim=True) as s, reporting_panel(s, 7) as (panel, reports):
+        n = len(s.sim.trace_records())
+        assert panel.jog(7, np.radians([0.0, 100.0, 0.0])) is None
+        wait_for(lambda: reports, "the jog's outcome")
+        tab, text, error = reports[-1]
+        assert error and tab == "arm" and "keep-out box 'shelf'" in text, reports
+        assert motion_writes(s.sim.trace_records()[n:]) == []
+        handles = add_workspace(panel._server.scene, s.arm)
+        box = next(h for h in handles if type(h).__name__ == "BoxHandle")
+        np.testing.assert_allclose(box.position, [0.225, 0.0, 0.1], atol=1e-12)   # the config's box, in m
+        np.testing.assert_allclose(box.dimensions, [0.25, 0.6, 0.1], atol=1e-12)
 
 
 def test_plot_draws_the_workspace_and_keeps_the_cloud_flag(tmp_path):
