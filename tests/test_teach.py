@@ -12,6 +12,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -183,7 +184,13 @@ loaded enough to stall the stream every few tenths of a second leaves fewer: tha
 REPLAYS = 3
 
 
-def assert_conclusive(checked: int, peak: float, replays: int) -> None:
+def assert_conclusive(seen: tuple[int, float], replay: Callable[[], tuple[int, float]]) -> None:
+    """``seen`` (checked windows, peak ratio: :func:`assert_within_limits` of the first replay); ``replay()``
+    runs and checks another while the last was inconclusive, up to :data:`REPLAYS` in all."""
+    replays = 1
+    while seen[0] < MIN_WINDOWS and replays < REPLAYS:
+        seen, replays = replay(), replays + 1
+    checked, peak = seen
     assert checked >= MIN_WINDOWS, (f"{replays} replays, each stalled by the machine in all but fewer than "
                                     f"{MIN_WINDOWS} windows")
     # the check bites: the plan runs at its limits, and the windows that survive a loaded machine's stalls
@@ -283,20 +290,19 @@ def test_teach_by_hand_edit_and_replay_from_another_pose(tmp_path):
         twice = threading.Thread(target=replay_in_process, args=(path, beside))
         twice.start()
         try:
-            seen, n = replay_over_the_pty(path, link, hand, trace, xyz_m), 1
+            seen = replay_over_the_pty(path, link, hand, trace, xyz_m)
         finally:
             twice.join(timeout=300)
-        while seen[0] < MIN_WINDOWS and n < REPLAYS:  # inconclusive (see MIN_WINDOWS): replay again
-            seen, n = replay_over_the_pty(path, link, hand, trace, xyz_m, again=True), n + 1
-        assert_conclusive(*seen, n)
+        assert_conclusive(seen, lambda: replay_over_the_pty(path, link, hand, trace, xyz_m, again=True))
     # the in-process bus, twice in a row
     assert not twice.is_alive()
-    seen, n = check_in_process_replay(beside, xyz_m), 1
-    while seen[0] < MIN_WINDOWS and n < REPLAYS:
-        beside = {}
-        replay_in_process(path, beside)
-        seen, n = check_in_process_replay(beside, xyz_m), n + 1
-    assert_conclusive(*seen, n)
+
+    def in_process_again() -> tuple[int, float]:
+        again: dict = {}
+        replay_in_process(path, again)
+        return check_in_process_replay(again, xyz_m)
+
+    assert_conclusive(check_in_process_replay(beside, xyz_m), in_process_again)
 
 
 def test_play_refuses_before_anything_moves(tmp_path, capsys):
